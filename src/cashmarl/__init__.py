@@ -1,0 +1,25 @@
+"""cashmarl: Capability-Aware Shared Hypernetworks for heterogeneous multi-robot coordination, in JAX.
+
+References:
+  Fu, Jain et al., "Capability-Aware Shared Hypernetworks for Flexible Heterogeneous Multi-Robot
+  Coordination", CoRL 2025.
+"""
+
+__version__ = "0.1.0"
+
+
+def make(name, teams="train", **options):
+    """Builds a task environment; see :func:`cashmarl.tasks.registry.make`."""
+    from cashmarl.tasks.registry import make as _make
+
+    return _make(name, teams=teams, **options)
+
+
+def expert_policy(name, **options):
+    """Returns the jit-able expert ``policy(key, state) -> {agent: action}`` of a task."""
+    from cashmarl.tasks.registry import expert_policy as _expert_policy
+
+    return _expert_policy(name, **options)
+
+
+__all__ = ["make", "expert_policy", "__version__"]
