@@ -1,0 +1,213 @@
+"""Training throughput of the engine: env-steps/s (all seeds counted), compile time, achieved GFLOP/s vs this
+machine's sustained matmul rate, peak memory, and a per-phase time split.
+
+Cases live in :data:`CASES` (name -> config builder taking the number of seeds); MAPPO/DAgger add theirs with
+:func:`register_case`. Every (case, seeds) cell runs in its own subprocess so that peak memory (max RSS) is its own.
+
+    .venv/bin/python benchmarks/train_throughput.py                       # QMIX x {CASH, RNN-EXP} x {1, 10} seeds
+    .venv/bin/python benchmarks/train_throughput.py --cases qmix-cash --seeds 1 --updates 100
+
+Reference (JaxMARL CASH code, this 2-core CPU, 400k steps incl. its periodic evaluation): QMIX CASH 1 seed ≈ 2.9k
+env-steps/s after an 83 s compile; 10 vmapped seeds ≈ 3.55k in total after 150 s; RNN-EXP 1 seed ≈ 1.95k after 65 s.
+Our figures exclude evaluation (it is timed separately, per call).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from typing import Callable
+
+REFERENCE = {  # (case, seeds) -> (env-steps/s, compile s) of the reference implementation on this CPU
+    ("qmix-cash", 1): (2900, 83),
+    ("qmix-cash", 10): (3550, 150),
+    ("qmix-rnn-exp", 1): (1950, 65),
+}
+
+CASES: dict[str, Callable[[int], object]] = {}
+
+
+def register_case(name: str):
+    """Decorator: ``builder(num_seeds) -> TrainConfig`` becomes benchmark case ``name``."""
+
+    def register(builder):
+        CASES[name] = builder
+        return builder
+
+    return register
+
+
+def _qmix(arch: str, seeds: int):
+    from cashmarl.training import config as C
+
+    # Paper configuration: 8 envs x 50 steps per update, batch 32 episodes, CASH 64/32, RNN 128 (presets).
+    return C.build_config("qmix", "firefighting", arch, overrides={
+        "run": {"num_seeds": seeds, "progress": False, "tensorboard": False},
+    })
+
+
+@register_case("qmix-cash")
+def _qmix_cash(seeds: int):
+    return _qmix("cash", seeds)
+
+
+@register_case("qmix-rnn-exp")
+def _qmix_rnn_exp(seeds: int):
+    return _qmix("rnn-exp", seeds)
+
+
+def sustained_matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
+    """Best-of-3 float32 matmul rate of this machine (GFLOP/s), measured with the same XLA runtime."""
+    import jax
+    import jax.numpy as jnp
+
+    a = jax.random.normal(jax.random.PRNGKey(0), (size, size), jnp.float32)
+
+    @jax.jit
+    def chain(x):
+        def body(y, _):
+            return (y @ a) * (1.0 / size**0.5), None
+
+        return jax.lax.scan(body, x, None, length=repeats)[0]
+
+    chain(a).block_until_ready()
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        chain(a).block_until_ready()
+        best = min(best, time.perf_counter() - t0)
+    return 2 * size**3 * repeats / best / 1e9
+
+
+def _flops(compiled) -> float:
+    analysis = compiled.cost_analysis()
+    if isinstance(analysis, (list, tuple)):
+        analysis = analysis[0] if analysis else {}
+    return float((analysis or {}).get("flops", float("nan")))
+
+
+def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
+    """One benchmark cell, in this process."""
+    import jax
+    import jax.numpy as jnp
+
+    from cashmarl.training import engine
+
+    config = CASES[case](seeds)
+    t0 = time.perf_counter()
+    algorithm = engine.build_algorithm(config)
+    keys = engine.seed_keys(config.run.seed, seeds)
+    states = engine._stack([algorithm.init(k, i) for i, k in enumerate(keys)])
+    jax.block_until_ready(states)
+    init_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    program = engine._chunk_program(algorithm, chunk).lower(states).compile()
+    compile_s = time.perf_counter() - t0
+    flops_per_update = _flops(program) / chunk / seeds  # per seed
+
+    # Warm up past the replay warm-up (the first updates skip learning) so timed chunks do the full work.
+    states, metrics = program(states)
+    jax.block_until_ready(metrics)
+    timed_chunks = max(1, updates // chunk)
+    t0 = time.perf_counter()
+    for _ in range(timed_chunks):
+        states, metrics = program(states)
+    jax.block_until_ready(metrics)
+    train_s = time.perf_counter() - t0
+    env_steps = timed_chunks * chunk * algorithm.env_steps_per_update * seeds
+
+    # Per-phase split (QMIX): collection alone vs one full update, each as its own compiled scan.
+    phases = {}
+    if hasattr(algorithm, "_exploring_policy"):
+        from cashmarl.training import rollout
+
+        def collect(state):
+            return rollout.rollout_episodes(
+                algorithm.train_env, algorithm._exploring_policy(0.1), state.params["agent"], state.rng,
+                algorithm.qc.num_envs,
+            ).team_rewards.sum()
+
+        collect_all = jax.jit(lambda s: jax.lax.map(lambda _: jax.vmap(collect)(s).sum(), jnp.arange(chunk)))
+        collect_all(states).block_until_ready()
+        t1 = time.perf_counter()
+        collect_all(states).block_until_ready()
+        collect_s = (time.perf_counter() - t1) / chunk
+        update_s = train_s / (timed_chunks * chunk)
+        phases = {"collect_ms_per_update": 1e3 * collect_s, "learn_ms_per_update": 1e3 * (update_s - collect_s)}
+
+    evaluate = jax.jit(jax.vmap(algorithm.evaluate))
+    eval_keys = jnp.stack([jax.random.fold_in(k, 1) for k in keys])
+    t0 = time.perf_counter()
+    jax.block_until_ready(evaluate(states, eval_keys))
+    eval_compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(evaluate(states, eval_keys))
+    eval_s = time.perf_counter() - t0
+
+    steps_per_s = env_steps / train_s
+    gflops = flops_per_update * seeds * timed_chunks * chunk / train_s / 1e9
+    return {
+        "case": case,
+        "seeds": seeds,
+        "env_steps_per_s": steps_per_s,
+        "compile_s": compile_s,
+        "init_s": init_s,
+        "mflop_per_env_step": flops_per_update / algorithm.env_steps_per_update / 1e6,
+        "achieved_gflops": gflops,
+        "eval_compile_s": eval_compile_s,
+        "eval_call_s": eval_s,
+        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        **phases,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cases", nargs="+", default=["qmix-cash", "qmix-rnn-exp"], choices=sorted(CASES))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[1, 10])
+    parser.add_argument("--updates", type=int, default=100, help="timed updates per cell (after one warm-up chunk)")
+    parser.add_argument("--chunk", type=int, default=25, help="updates per compiled chunk")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+
+    if args.child:
+        print(json.dumps(measure(args.cases[0], args.seeds[0], args.updates, args.chunk)))
+        return 0
+
+    peak = sustained_matmul_gflops()
+    print(f"sustained float32 matmul rate (1024^3, XLA CPU, {os.cpu_count()} cores): {peak:.1f} GFLOP/s")
+    results = []
+    for case in args.cases:
+        for seeds in args.seeds:
+            cmd = [sys.executable, __file__, "--child", "--cases", case, "--seeds", str(seeds),
+                   "--updates", str(args.updates), "--chunk", str(args.chunk)]
+            out = subprocess.run(cmd, capture_output=True, text=True)
+            if out.returncode != 0:
+                print(f"{case} x {seeds} seeds failed:\n{out.stderr[-2000:]}")
+                continue
+            result = json.loads(out.stdout.strip().splitlines()[-1])
+            results.append(result)
+            print(json.dumps(result))
+    header = (f"{'case':<14}{'seeds':>6}{'env-steps/s':>13}{'vs ref':>8}{'compile s':>11}{'ref compile':>12}"
+              f"{'MFLOP/step':>11}{'GFLOP/s':>9}{'% peak':>8}{'collect ms':>11}{'learn ms':>10}{'peak MiB':>10}")
+    print(header)
+    print("-" * len(header))
+    for r in results:
+        ref = REFERENCE.get((r["case"], r["seeds"]))
+        ratio = f"{r['env_steps_per_s'] / ref[0]:.2f}x" if ref else "-"
+        ref_compile = f"{ref[1]}" if ref else "-"
+        print(f"{r['case']:<14}{r['seeds']:>6}{r['env_steps_per_s']:>13,.0f}{ratio:>8}{r['compile_s']:>11.1f}"
+              f"{ref_compile:>12}{r['mflop_per_env_step']:>11.2f}{r['achieved_gflops']:>9.1f}"
+              f"{100 * r['achieved_gflops'] / peak:>7.1f}%{r.get('collect_ms_per_update', float('nan')):>11.1f}"
+              f"{r.get('learn_ms_per_update', float('nan')):>10.1f}{r['peak_rss_mib']:>10.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

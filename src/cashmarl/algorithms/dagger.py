@@ -1,0 +1,545 @@
+"""DAgger: imitation of a task's hand-coded expert, with the learner acting during data collection.
+
+One DAgger *iteration* (the engine's update unit):
+
+1. collect ``trajectories_per_iteration`` whole episodes in which, at every step and in every environment
+   independently, all robots follow the expert with probability β and the current learner (greedy) otherwise;
+2. label every visited state with the expert's action and append the episodes to a FIFO buffer of labelled
+   trajectories (flashbax item buffer, one item = one whole episode);
+3. take ``updates_per_iteration`` gradient steps, each on ``batch_size`` whole episodes sampled uniformly from the
+   buffer; recurrent learners unroll every episode from a zero carry.
+
+Before the first iteration the buffer is filled with ``initial_trajectories`` pure-expert episodes. β decays
+linearly from ``beta`` over the iterations; ``beta_schedule="constant-1"`` keeps it at 1 (plain behaviour cloning,
+which is what the reference code actually ran, known_bugs.md #39).
+
+The learner's parameters and β are read from the train state *inside* the compiled iteration, so every iteration
+collects with the current ones (the reference closed over them in a Python loop and ``lax.scan`` reused the first
+trace: β stayed 1 and the acting parameters stayed the initial ones).
+
+References:
+  Ross, Gordon, Bagnell, "A Reduction of Imitation Learning and Structured Prediction to No-Regret Online
+  Learning" (DAgger), AISTATS 2011.
+  Fu, Jain et al., "Capability-Aware Shared Hypernetworks ...", CoRL 2025, appendix Table "Hyperparameters for
+  DAgger"; ../shared/reference/policies_and_algorithms.md §10.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any, Callable, Literal
+
+import chex
+import flashbax as fbx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from cashmarl.training import rollout
+
+BETA_SCHEDULES = ("linear", "constant-1")
+LOSSES = ("cross-entropy", "mse")
+
+
+@dataclass(frozen=True)
+class DAggerConfig:
+    """DAgger hyperparameters (defaults = paper Table "Hyperparameters for DAgger"); counts are trajectories."""
+
+    iterations: int = 10
+    """DAgger iterations (collect, aggregate, train); paper 10."""
+    initial_trajectories: int = 1000
+    """Pure-expert episodes put in the buffer before the first iteration; paper 1000 (counted as episodes, see
+    counts_per_env)."""
+    trajectories_per_iteration: int = 1000
+    """Episodes collected with the β-mixture in every iteration; paper 1000 (counted as episodes)."""
+    counts_per_env: bool = False
+    """Reference semantics of the two counts above: they count collection rounds over num_envs parallel envs, so
+    the reference collected num_envs x 1000 = 4000 episodes per phase (known_bugs.md #42). False = count episodes."""
+    num_envs: int = 4
+    """Parallel environments during collection (reference 4); the episode counts must be multiples of it."""
+    buffer_size: int = 10_000
+    """Capacity of the FIFO buffer, in episodes (reference 10,000); the oldest episodes are evicted first."""
+    updates_per_iteration: int = 100
+    """Gradient steps per iteration; paper 100."""
+    batch_size: int = 64
+    """Whole episodes per gradient step; paper 64 (x 50 steps x N robots labelled states)."""
+    beta: float = 1.0
+    """β of the first iteration: the probability that an environment follows the expert at a step; paper 1.0."""
+    beta_schedule: Literal["linear", "constant-1"] = "linear"
+    """'linear': β_k = beta * (1 - k / iterations) for iteration k = 0..iterations-1 (paper "Beta linear decay:
+    True"); 'constant-1': β = 1 in every iteration, i.e. behaviour cloning (what the reference ran, known_bugs #39)."""
+    loss: Literal["cross-entropy", "mse"] = "cross-entropy"
+    """'cross-entropy' on the expert action (default); 'mse': mean squared error between the raw outputs and the
+    one-hot expert action, averaged over every element (the reference's loss, known_bugs.md #41)."""
+    lr: float = 1e-4
+    """AdamW learning rate, constant (paper 1e-4, no decay)."""
+    adam_eps: float = 1e-3
+    """AdamW epsilon (paper 0.001)."""
+    weight_decay: float = 0.0
+    """AdamW weight decay (paper 0)."""
+    max_grad_norm: float = 1.0
+    """Global gradient-norm clip (paper 1)."""
+    reference_expert: bool = False
+    """Firefighting: imitate the reference's expert, which only considers set partitions of the robots (known_bugs.md
+    #44); False = our expert, which considers every robot-to-fire assignment. Mining has one expert."""
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Kernels
+
+
+def beta_at(config: DAggerConfig, iteration) -> jax.Array:
+    """β used for collection in ``iteration`` (0-based; traced or static).
+
+    'linear' reaches ``beta / iterations`` in the last iteration, so every iteration still contains some expert
+    steps; the reference's coded rule ``β ← β(1 − k/10)`` was multiplicative (known_bugs.md #40) and never ran.
+    """
+    iteration = jnp.asarray(iteration, jnp.float32)
+    if config.beta_schedule == "constant-1":
+        return jnp.ones_like(iteration)
+    if config.beta_schedule == "linear":
+        return jnp.clip(config.beta * (1.0 - iteration / config.iterations), 0.0, 1.0)
+    raise ValueError(f"beta_schedule {config.beta_schedule!r} is not allowed; choose one of {BETA_SCHEDULES}")
+
+
+def mix_actions(key, beta, expert_actions, learner_actions):
+    """The reference's mixing rule: per environment, all robots take the expert action with probability β.
+
+    Args:
+      key: PRNG key.
+      beta: scalar probability of following the expert.
+      expert_actions, learner_actions: ``[E, N]`` int actions of E environments.
+
+    Returns:
+      ``(actions [E, N], learner_acted [E] bool)``.
+    """
+    chex.assert_equal_shape((expert_actions, learner_actions))
+    chex.assert_rank(expert_actions, 2)
+    follow_expert = jax.random.uniform(key, expert_actions.shape[:1]) < beta
+    actions = jnp.where(follow_expert[:, None], expert_actions, learner_actions)
+    return actions, ~follow_expert
+
+
+def imitation_loss(outputs, expert_actions, kind: str = "cross-entropy"):
+    """Mean imitation loss of network ``outputs [..., A]`` against integer ``expert_actions [...]``.
+
+    'cross-entropy': mean over labelled states of ``-log softmax(outputs)[a*]``.
+    'mse': ``mean((outputs - onehot(a*))^2)`` over states *and* actions (reference, policies_and_algorithms §10.3).
+    """
+    chex.assert_equal_shape_prefix((outputs, expert_actions), expert_actions.ndim)
+    chex.assert_rank(outputs, expert_actions.ndim + 1)
+    if kind == "cross-entropy":
+        return optax.softmax_cross_entropy_with_integer_labels(outputs, expert_actions).mean()
+    if kind == "mse":
+        one_hot = jax.nn.one_hot(expert_actions, outputs.shape[-1], dtype=outputs.dtype)
+        return jnp.mean((outputs - one_hot) ** 2)
+    raise ValueError(f"loss {kind!r} is not allowed; choose one of {LOSSES}")
+
+
+@struct.dataclass
+class LabelledTrajectory:
+    """One whole episode of policy inputs with the expert's labels (leading axes ``[..., T]``).
+
+    Attributes:
+      inputs: :class:`~cashmarl.tasks.base.PolicyInputs` ``[..., T, N, ...]`` seen by the learner.
+      expert_actions: ``[..., T, N]`` int32 the expert's action in every visited state (the label).
+      actions: ``[..., T, N]`` int32 the actions actually executed (expert's or learner's).
+      learner_acted: ``[..., T]`` bool whether the learner chose the step's actions (β-mixture provenance).
+    """
+
+    inputs: Any
+    expert_actions: jax.Array
+    actions: jax.Array
+    learner_acted: jax.Array
+
+
+def make_buffer(capacity: int, batch_size: int):
+    """A FIFO buffer of whole episodes (flashbax item buffer: items are trajectories, sampled uniformly)."""
+    return fbx.make_item_buffer(
+        max_length=capacity, min_length=1, sample_batch_size=batch_size, add_sequences=True, add_batches=False
+    )
+
+
+def episode_length(env) -> int:
+    """Steps per episode (``max_steps``; one more with the reference's late episode end, known_bugs.md #8)."""
+    return env.max_steps + int(getattr(env, "reference_episode_end", False))
+
+
+def expert_action_array(env, expert, keys, states):
+    """The expert's actions ``[E, N]`` int32 in E environment states (``expert(key, state) -> {agent: action}``)."""
+    actions = jax.vmap(expert)(keys, states)
+    return jnp.stack([jnp.asarray(actions[a]).reshape(-1) for a in env.agents], axis=-1).astype(jnp.int32)
+
+
+def collect(env, expert, network, params, beta, key, *, num_envs: int, num_rounds: int, learner_acts: bool = True):
+    """Rolls out ``num_rounds x num_envs`` whole episodes with the β-mixture of expert and greedy learner.
+
+    Every visited state is labelled with the expert's action. ``learner_acts=False`` (a static switch for pure
+    expert collection: the initial data and behaviour cloning) skips the learner's forward pass entirely.
+
+    Returns:
+      ``(trajectories, stats)``: a :class:`LabelledTrajectory` ``[num_rounds * num_envs, T, ...]`` and a dict of
+      per-episode ``team_return [M]`` and ``success [M]`` (the training episodes' own metrics, known_bugs.md #55).
+    """
+    length = episode_length(env)
+
+    def one_round(_, round_key):
+        reset_key, steps_key = jax.random.split(round_key)
+        _, states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
+        carry = network.initial_carry((num_envs,)) if learner_acts else None
+
+        def one_step(loop, step_key):
+            carry, states = loop
+            expert_key, mix_key, env_key = jax.random.split(step_key, 3)
+            inputs = jax.vmap(env.policy_inputs)(states)
+            expert_actions = expert_action_array(env, expert, jax.random.split(expert_key, num_envs), states)
+            if learner_acts:
+                no_resets = jnp.zeros((num_envs,), bool)  # the carry starts at zero with each round's fresh episodes
+                carry, outputs = network.step(params, carry, inputs, no_resets)
+                learner_actions = jnp.argmax(outputs, axis=-1).astype(jnp.int32)
+                actions, learner_acted = mix_actions(mix_key, beta, expert_actions, learner_actions)
+            else:
+                actions, learner_acted = expert_actions, jnp.zeros((num_envs,), bool)
+            _, states, rewards, _, info = jax.vmap(env.step)(jax.random.split(env_key, num_envs), states, actions)
+            team_reward = sum(rewards[a] for a in env.agents)
+            record = LabelledTrajectory(inputs, expert_actions, actions, learner_acted)
+            return (carry, states), (record, team_reward, info["success"])
+
+        _, (records, team_rewards, successes) = jax.lax.scan(
+            one_step, (carry, states), jax.random.split(steps_key, length)
+        )
+        # [T, E, ...] -> [E, T, ...]: an item of the buffer is one environment's whole episode.
+        records = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), records)
+        return None, (records, team_rewards.sum(0), successes[-1])
+
+    _, (records, returns, successes) = jax.lax.scan(one_round, None, jax.random.split(key, num_rounds))
+    flatten = lambda x: x.reshape((num_rounds * num_envs, *x.shape[2:]))  # noqa: E731
+    trajectories = jax.tree.map(flatten, records)
+    return trajectories, {"team_return": flatten(returns), "success": flatten(successes)}
+
+
+def time_major(trajectories: LabelledTrajectory) -> LabelledTrajectory:
+    """``[B, T, ...]`` -> ``[T, B, ...]`` (the networks' unroll layout)."""
+    return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), trajectories)
+
+
+def learner_outputs(network, params, trajectories: LabelledTrajectory):
+    """The learner's outputs ``[B, T, N, A]`` on whole episodes ``[B, T, ...]``, unrolled from a zero carry."""
+    batch, length = trajectories.expert_actions.shape[:2]
+    resets = jnp.zeros((length, batch), bool).at[0].set(True)
+    _, outputs = network.unroll(params, network.initial_carry((batch,)), time_major(trajectories).inputs, resets)
+    return jnp.swapaxes(outputs, 0, 1)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The algorithm on the shared engine
+
+
+def _rounds(config: DAggerConfig, episodes: int, name: str) -> int:
+    """Collection rounds (one episode in each of ``num_envs`` envs) for an episode count of the config."""
+    if config.counts_per_env:
+        return episodes
+    if episodes % config.num_envs:
+        raise ValueError(
+            f"algorithm.{name}={episodes} must be a multiple of algorithm.num_envs={config.num_envs} (episodes are "
+            "collected num_envs at a time)"
+        )
+    return episodes // config.num_envs
+
+
+def check_config(config: DAggerConfig) -> None:
+    """Rejects impossible DAgger settings with a one-line ValueError."""
+    for name in ("iterations", "initial_trajectories", "trajectories_per_iteration", "num_envs", "buffer_size",
+                 "updates_per_iteration", "batch_size"):
+        value = getattr(config, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"algorithm.{name} must be an integer >= 1, got {value!r}")
+    if config.beta_schedule not in BETA_SCHEDULES:
+        raise ValueError(f"algorithm.beta_schedule={config.beta_schedule!r} is not allowed; choose {BETA_SCHEDULES}")
+    if config.loss not in LOSSES:
+        raise ValueError(f"algorithm.loss={config.loss!r} is not allowed; choose one of {LOSSES}")
+    if not 0.0 <= config.beta <= 1.0:
+        raise ValueError(f"algorithm.beta must be in [0, 1], got {config.beta}")
+    for name in ("lr", "adam_eps", "max_grad_norm"):
+        if getattr(config, name) <= 0:
+            raise ValueError(f"algorithm.{name} must be > 0, got {getattr(config, name)}")
+    if config.weight_decay < 0:
+        raise ValueError(f"algorithm.weight_decay must be >= 0, got {config.weight_decay}")
+    if config.batch_size > config.buffer_size:
+        raise ValueError(
+            f"algorithm.batch_size={config.batch_size} exceeds algorithm.buffer_size={config.buffer_size}"
+        )
+    for name in ("initial_trajectories", "trajectories_per_iteration"):
+        episodes = _rounds(config, getattr(config, name), name) * config.num_envs
+        if episodes > config.buffer_size:
+            raise ValueError(
+                f"algorithm.{name} gives {episodes} episodes per phase, more than algorithm.buffer_size="
+                f"{config.buffer_size}"
+            )
+
+
+@struct.dataclass
+class DAggerState:
+    """One seed's training state (everything a checkpoint needs to resume exactly).
+
+    Attributes:
+      params: the learner's parameters.
+      opt_state: AdamW state.
+      buffer: flashbax item-buffer state of :class:`LabelledTrajectory` episodes.
+      iteration: int32, DAgger iterations completed (selects β).
+      key: PRNG key of the training stream.
+      train_team: ``[N, m]`` the seed's fixed team (``task.team_sampling="fixed-per-seed"``), else None.
+    """
+
+    params: Any
+    opt_state: Any
+    buffer: Any
+    iteration: jax.Array
+    key: jax.Array
+    train_team: Any = None
+
+
+class DAgger:
+    """DAgger for one task, expert and agent network; implements the engine's ``Algorithm`` protocol.
+
+    One engine *update* is one whole DAgger iteration (collect with the β-mixture, aggregate, ``updates_per_iteration``
+    gradient steps). Why not one gradient step per update with collection every N steps: the engine scans a
+    ``vmap`` over seeds of ``update``, and a ``lax.cond`` whose predicate lives in the (batched) state becomes a
+    ``select`` under ``vmap`` that runs the collection at every step. An iteration per update keeps every update the
+    same work and lets β and the parameters enter the collection as traced state.
+
+    Args:
+      config: the algorithm section.
+      train_env: environment drawing the training teams (collection, ID evaluation).
+      test_env: environment drawing the test teams (OOD evaluation); defaults to ``train_env``.
+      expert: ``policy(key, state) -> {agent: action}`` (``cashmarl.expert_policy``).
+      network: an ``AgentNetwork`` with a ``"logits"`` head (or any ``[..., A]`` output).
+      eval_episodes: greedy episodes per evaluation and team set.
+      seed_teams: ``[S, N, m]`` one fixed team per seed (``task.team_sampling="fixed-per-seed"``), else None.
+    """
+
+    def __init__(self, config: DAggerConfig, train_env, expert, network, *, test_env=None, eval_episodes: int = 32,
+                 seed_teams=None):
+        check_config(config)
+        self.config = config
+        self.env = train_env
+        self.test_env = test_env if test_env is not None else train_env
+        self.expert = expert
+        self.network = network
+        self.episode_length = episode_length(train_env)
+        self.rounds_per_iteration = _rounds(config, config.trajectories_per_iteration, "trajectories_per_iteration")
+        self.episodes_per_iteration = self.rounds_per_iteration * config.num_envs
+        self.env_steps_per_update = self.episodes_per_iteration * self.episode_length
+        # Behaviour cloning: every step follows the expert, so the learner's forward pass in collection is skipped.
+        self.learner_acts = config.beta_schedule != "constant-1"
+        self.buffer = make_buffer(config.buffer_size, config.batch_size)
+        self.optimizer = optax.chain(
+            optax.clip_by_global_norm(config.max_grad_norm),
+            optax.adamw(config.lr, eps=config.adam_eps, weight_decay=config.weight_decay),
+        )
+        self.greedy = rollout.greedy_policy(network)
+        self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, eval_episodes)
+        # team_sampling="fixed-per-seed": seed i trains on seed_teams[i] only.
+        self.seed_teams = None if seed_teams is None else jnp.asarray(seed_teams, jnp.float32)
+
+    # ---- collection and learning
+    def _collect(self, params, beta, key, rounds, learner_acts, team):
+        env = self.env if team is None else _FixedTeamEnv(self.env, team)
+        return collect(env, self.expert, self.network, params, beta, key, num_envs=self.config.num_envs,
+                       num_rounds=rounds, learner_acts=learner_acts)
+
+    def loss(self, params, trajectories: LabelledTrajectory):
+        """``(loss, accuracy)`` of the learner on whole labelled episodes ``[B, T, ...]``."""
+        outputs = learner_outputs(self.network, params, trajectories)
+        loss = imitation_loss(outputs, trajectories.expert_actions, self.config.loss)
+        accuracy = jnp.mean(jnp.argmax(outputs, -1) == trajectories.expert_actions)
+        return loss, accuracy
+
+    def init(self, key, seed: int = 0) -> DAggerState:
+        """Parameters, optimiser and a buffer holding the initial expert episodes of seed number ``seed`` (host
+        side, never under vmap)."""
+        team = None
+        if self.seed_teams is not None:
+            if not 0 <= seed < self.seed_teams.shape[0]:
+                raise ValueError(f"seed {seed} has no fixed team; seed_teams holds {self.seed_teams.shape[0]}")
+            team = self.seed_teams[seed]
+        key_params, key_data, key_train = jax.random.split(key, 3)
+        params = self.network.init(key_params)  # outside vmap: orthogonal inits use QR (see docs/architecture.md)
+        buffer = _initial_buffer(self.env, self.expert, self.config, key_data, team)
+        return DAggerState(params=params, opt_state=self.optimizer.init(params), buffer=buffer,
+                           iteration=jnp.zeros((), jnp.int32), key=key_train, train_team=team)
+
+    def update(self, state: DAggerState):
+        """One DAgger iteration with the *current* β and parameters (both read from the traced state)."""
+        config = self.config
+        key, key_collect, key_train = jax.random.split(state.key, 3)
+        beta = beta_at(config, state.iteration)
+        trajectories, stats = self._collect(state.params, beta, key_collect, self.rounds_per_iteration,
+                                            self.learner_acts, state.train_team)
+        buffer = self.buffer.add(state.buffer, trajectories)
+
+        def gradient_step(carry, step_key):
+            params, opt_state = carry
+            batch = self.buffer.sample(buffer, step_key).experience
+            (loss, accuracy), grads = jax.value_and_grad(self.loss, has_aux=True)(params, batch)
+            updates, opt_state = self.optimizer.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), (loss, accuracy)
+
+        (params, opt_state), (losses, accuracies) = jax.lax.scan(
+            gradient_step, (state.params, state.opt_state), jax.random.split(key_train, config.updates_per_iteration)
+        )
+        metrics = {
+            "beta": beta,
+            "learner_fraction": trajectories.learner_acted.mean(),
+            "loss": losses.mean(),
+            "final_loss": losses[-1],
+            "accuracy": accuracies.mean(),
+            "team_return": stats["team_return"].mean(),
+            "success": stats["success"].astype(jnp.float32).mean(),
+            "buffer_episodes": jnp.where(buffer.is_full, config.buffer_size, buffer.current_index).astype(jnp.float32),
+        }
+        new_state = state.replace(params=params, opt_state=opt_state, buffer=buffer, iteration=state.iteration + 1,
+                                  key=key)
+        return new_state, metrics
+
+    def evaluate(self, state: DAggerState, key):
+        """Greedy (argmax) evaluation on the training (ID) and test (OOD) teams."""
+        return self._evaluate(state.params, key, state.train_team)
+
+    def policy(self):
+        """``(params_of(train_state), greedy Policy)``."""
+        return (lambda state: state.params), self.greedy
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _initial_buffer(env, expert, config: DAggerConfig, key, team):
+    """A buffer holding ``initial_trajectories`` pure-expert episodes. Module-level and keyed on (env, expert,
+    config) so DAgger instances that share them (e.g. architectures compared on one task) compile it once."""
+    env = env if team is None else _FixedTeamEnv(env, team)
+    trajectories, _ = collect(env, expert, None, None, 1.0, key, num_envs=config.num_envs,
+                              num_rounds=_rounds(config, config.initial_trajectories, "initial_trajectories"),
+                              learner_acts=False)
+    buffer = make_buffer(config.buffer_size, config.batch_size)
+    return buffer.add(buffer.init(jax.tree.map(lambda x: x[0], trajectories)), trajectories)
+
+
+class _FixedTeamEnv:
+    """``env`` whose ``reset`` always uses one team (INDV / RNN-ID seeds train on a single team)."""
+
+    def __init__(self, env, team):
+        self._env, self._team = env, team
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+    def reset(self, key):
+        return self._env.reset_to_team(key, self._team)
+
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Presets, builder and registration
+
+EPISODE_LENGTH = 50  # every task's max_steps (the TaskConfig has no episode-length option)
+# CPU preset widths: the paper's rule (RNN width = 2 x CASH width, hypernetwork = CASH width / 2) scaled down 64x,
+# which keeps CASH at ~0.43 of the RNN baselines' parameters (paper: 40M / 100M = 0.40).
+CPU_WIDTHS = {"cash": (32, 16), "rnn": (64, 16)}
+CPU_ALGORITHM = dict(initial_trajectories=200, trajectories_per_iteration=200, num_envs=20, buffer_size=2000,
+                     updates_per_iteration=100, batch_size=64, lr=3e-3)
+
+
+def steps_per_iteration(config: DAggerConfig, episode_steps: int = EPISODE_LENGTH) -> int:
+    """Env transitions one DAgger iteration collects (the engine's ``env_steps_per_update``)."""
+    rounds = _rounds(config, config.trajectories_per_iteration, "trajectories_per_iteration")
+    return rounds * config.num_envs * episode_steps
+
+
+def _run_section(algorithm: DAggerConfig) -> dict:
+    per_iteration = steps_per_iteration(algorithm)
+    return {"total_timesteps": algorithm.iterations * per_iteration, "eval_interval": per_iteration,
+            "checkpoint_interval": per_iteration, "eval_episodes": 32}
+
+
+def _team_section(architecture: str) -> dict:
+    # INDV (one network per robot) and RNN-ID (slot IDs) train each seed on one fixed team (known_bugs #57-58).
+    return {"task": {"team_sampling": "fixed-per-seed"}} if architecture in ("indv", "rnn-id") else {}
+
+
+def paper_preset(task: str, architecture: str) -> dict:
+    """The paper's DAgger: CASH GRU 2048 / hypernetwork 1024 (40M parameters), RNN baselines 4096 (100M); Table
+    "Hyperparameters for DAgger" (10 iterations of 1000 episodes, 100 updates of 64 episodes). For accelerators."""
+    from cashmarl.training.config import paper_network_widths
+
+    return {"network": paper_network_widths("dagger", task, architecture), "run": _run_section(DAggerConfig()),
+            **_team_section(architecture)}
+
+
+def cpu_preset(task: str, architecture: str) -> dict:
+    """A CPU-sized DAgger with the paper's CASH/RNN parameter ratio: CASH 32/16 (11.5k parameters Firefighting)
+    vs RNN 64 (26.5k), 10 iterations of 200 episodes, 100 updates of 64 episodes, buffer 2000, lr 3e-3 (the tiny
+    networks and budget need a larger step than the paper's 1e-4)."""
+    del task
+    hidden, hyper = CPU_WIDTHS["cash" if architecture == "cash" else "rnn"]
+    algorithm = DAggerConfig(**CPU_ALGORITHM)
+    return {"network": {"hidden_dim": hidden, "hyper_hidden_dim": hyper}, "algorithm": dict(CPU_ALGORITHM),
+            "run": _run_section(algorithm), **_team_section(architecture)}
+
+
+PRESETS = {"paper": paper_preset, "cpu": cpu_preset}
+
+
+def check(config) -> None:
+    """Rejects DAgger settings that cannot run (TrainConfig level), one-line ValueError."""
+    algorithm = config.algorithm
+    check_config(algorithm)
+    per_iteration = steps_per_iteration(algorithm)
+    iterations = -(-config.run.total_timesteps // per_iteration)
+    if iterations != algorithm.iterations:
+        raise ValueError(
+            f"run.total_timesteps={config.run.total_timesteps} covers {iterations} DAgger iterations of "
+            f"{per_iteration} env steps but algorithm.iterations={algorithm.iterations}; set run.total_timesteps="
+            f"{algorithm.iterations * per_iteration}"
+        )
+
+
+def expert_for(task: str, reference_expert: bool = False):
+    """The task's expert (``cashmarl.expert_policy``); ``reference_expert`` picks the reference's Firefighting
+    expert (set partitions only, known_bugs.md #44)."""
+    import cashmarl
+
+    if task == "firefighting":
+        return cashmarl.expert_policy(task, assignment="reference" if reference_expert else "all")
+    return cashmarl.expert_policy(task)
+
+
+_TEAM_STREAM = 0x7EA3  # folded into the base seed's key to draw the per-seed fixed teams
+
+
+def build(config) -> DAgger:
+    """The engine's builder: a :class:`DAgger` for a validated TrainConfig."""
+    from cashmarl.networks import InputSpec, make_agent_network
+    from cashmarl.tasks.teams import per_seed_teams
+    from cashmarl.training.config import agent_network_config
+
+    train_env, test_env = rollout.make_task_envs(config.task)
+    network = make_agent_network(agent_network_config(config), InputSpec.from_env(train_env))
+    seed_teams = None
+    if config.task.team_sampling == "fixed-per-seed":
+        team_key = jax.random.fold_in(jax.random.PRNGKey(config.run.seed), _TEAM_STREAM)
+        seed_teams = per_seed_teams(train_env.teams, config.run.num_seeds, team_key)
+    return DAgger(config.algorithm, train_env, expert_for(config.task.name, config.algorithm.reference_expert),
+                  network, test_env=test_env, eval_episodes=config.run.eval_episodes, seed_teams=seed_teams)
+
+
+def _register():
+    from cashmarl.training.config import AlgorithmEntry, register_algorithm
+
+    return register_algorithm(
+        AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=build, preset=paper_preset, check=check)
+    )
+
+
+ENTRY = _register()

@@ -1,0 +1,629 @@
+"""MAPPO: recurrent capability-aware actors with a recurrent centralised critic on the world state.
+
+Reads top to bottom: config → categorical helpers → PPO losses → minibatching → the algorithm on the shared engine
+(rollout, GAE, epochs × minibatches of full sequences) → greedy policy for evaluation → paper presets.
+
+Per update (``num_envs × rollout_length`` env steps): every robot samples from its actor's categorical policy; the
+critic (one GRU over the world state ``env.global_state``, the same for every robot) values the state; advantages
+are GAE(γ, λ) on each robot's *individual* reward; then ``update_epochs`` passes over ``num_minibatches``
+minibatches, each a random subset of envs (whole teams) with their full sequences, optimise the clipped surrogate
+(+ entropy bonus) for the actor and the clipped value loss for the critic with separate Adam optimisers.
+
+References:
+  Yu et al., "The Surprising Effectiveness of PPO in Cooperative Multi-Agent Games", NeurIPS 2022 (MAPPO).
+  Schulman et al., "Proximal Policy Optimization Algorithms", 2017.
+  Fu et al., CASH, CoRL 2025, appendix "MAPPO" (hyperparameter table); policies_and_algorithms.md §2.3, §4, §9.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Literal
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from cashmarl.algorithms.gae import generalized_advantage_estimates
+from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_agent_network, make_critic
+from cashmarl.tasks.base import PolicyInputs
+from cashmarl.tasks.teams import per_seed_teams
+from cashmarl.training import rollout as shared_rollout
+from cashmarl.training.config import agent_network_config, paper_network_widths
+
+
+@dataclass(frozen=True)
+class MAPPOConfig:
+    """MAPPO hyperparameters; defaults = the paper's Table "MAPPO" and the reference code (policies §9)."""
+
+    num_envs: int = 16
+    """Parallel environments per update (reference NUM_ENVS 16)."""
+    rollout_length: int = 50
+    """Steps per env per update (reference NUM_STEPS 50 = one whole episode; env steps/update = num_envs x this)."""
+    windows_cross_episodes: bool = False
+    """False: rollout_length must be a multiple of the episode length, so windows hold whole episodes (our episodes
+    end on step 50; known_bugs.md #8). True: any rollout_length; windows carry on across episode boundaries, with
+    hidden states carried between updates and the critic bootstrapping the cut (the reference's behaviour)."""
+    update_epochs: int = 4
+    """Passes over each rollout (paper 4)."""
+    num_minibatches: int = 4
+    """Minibatches per epoch (paper 4); a minibatch is num_envs / num_minibatches whole teams with full sequences."""
+    gamma: float = 0.99
+    """Discount factor (paper 0.99)."""
+    gae_lambda: float = 0.95
+    """GAE lambda (paper 0.95)."""
+    clip_eps: float = 0.2
+    """PPO ratio clip and value clip (paper 0.2)."""
+    entropy_coef: float = 0.01
+    """Entropy bonus coefficient (paper 0.01)."""
+    value_coef: float = 0.5
+    """Value-loss coefficient of the critic's loss (paper 0.5)."""
+    actor_lr: float = 2e-3
+    """Actor Adam learning rate (paper 2e-3)."""
+    critic_lr: float = 2e-3
+    """Critic Adam learning rate (paper 2e-3)."""
+    anneal_lr: bool = True
+    """Linear learning-rate decay to 0 over the run, stepped once per update (reference schedule)."""
+    adam_eps: float = 1e-5
+    """Adam epsilon of both optimisers (reference 1e-5)."""
+    max_grad_norm: float = 0.5
+    """Global gradient-norm clip of each optimiser (paper 0.5)."""
+    normalise_advantages: bool = True
+    """Normalise advantages to zero mean / unit std per minibatch (reference)."""
+    critic_hidden_dim: int = 0
+    """Critic width (encoder, GRU, hidden layer); 0 = the actor's hidden_dim, as in the reference runs (CASH 32,
+    RNNs 128; known_bugs.md #29)."""
+    critic_capabilities: Literal["auto", "always", "never"] = "auto"
+    """Does the critic's world state include capabilities? 'auto': iff the actor's architecture sees them (cash,
+    rnn-exp, indv yes; rnn-imp, rnn-id zeroed, as the reference's capability_aware=False runs)."""
+    generated_layer: Literal["hidden", "output"] = "hidden"
+    """Which CASH decoder layer the Hyper Adapter generates: 'hidden' (reference MAPPO actor: generated H x H layer,
+    ReLU, static Dense(5)) or 'output' (as QMIX/DAgger). The baselines always have a static hidden layer."""
+
+# ---------------------------------------------------------------------------------------------------------------
+# Categorical policy helpers (written here rather than pulled from distrax, which needs an unpinned TFP nightly)
+
+
+def categorical_log_prob(logits: jnp.ndarray, actions: jnp.ndarray) -> jnp.ndarray:
+    """``log π(a)`` of integer ``actions [...]`` under ``logits [..., A]``."""
+    log_probs = jax.nn.log_softmax(logits, axis=-1)
+    return jnp.take_along_axis(log_probs, actions[..., None].astype(jnp.int32), axis=-1)[..., 0]
+
+
+def categorical_entropy(logits: jnp.ndarray) -> jnp.ndarray:
+    """``H(π) = −Σ_a π(a) log π(a)``, finite even where some probabilities underflow to 0."""
+    log_probs = jax.nn.log_softmax(logits, axis=-1)
+    probs = jnp.exp(log_probs)
+    return -jnp.sum(jnp.where(probs > 0, probs * log_probs, 0.0), axis=-1)
+
+
+def categorical_sample(key: jax.Array, logits: jnp.ndarray) -> jnp.ndarray:
+    """One action per leading index, ``a ~ softmax(logits)``."""
+    return jax.random.categorical(key, logits, axis=-1)
+
+
+def categorical_mode(logits: jnp.ndarray) -> jnp.ndarray:
+    """The greedy action (the reference tests with ``pi.mode()``)."""
+    return jnp.argmax(logits, axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# PPO losses
+
+
+def normalise_advantages(advantages: jnp.ndarray) -> jnp.ndarray:
+    """Zero mean, unit std over the whole minibatch (the reference normalises per minibatch, eps 1e-8)."""
+    return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+
+def clipped_surrogate_loss(
+    log_probs: jnp.ndarray, old_log_probs: jnp.ndarray, advantages: jnp.ndarray, clip_eps: float
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """PPO's clipped surrogate ``−mean(min(ρ A, clip(ρ, 1−ε, 1+ε) A))`` with ``ρ = π/π_old``.
+
+    Returns:
+      ``(loss, clip_fraction)``: the loss and the fraction of samples whose ratio lies outside ``1 ± ε``.
+    """
+    ratio = jnp.exp(log_probs - old_log_probs)
+    unclipped = ratio * advantages
+    clipped = jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * advantages
+    loss = -jnp.mean(jnp.minimum(unclipped, clipped))
+    clip_fraction = jnp.mean((jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32))
+    return loss, clip_fraction
+
+
+def clipped_value_loss(
+    values: jnp.ndarray, old_values: jnp.ndarray, targets: jnp.ndarray, clip_eps: float
+) -> jnp.ndarray:
+    """``0.5 · mean(max((V − G)², (V_old + clip(V − V_old, ±ε) − G)²))`` (reference MAPPO value loss)."""
+    clipped_values = old_values + jnp.clip(values - old_values, -clip_eps, clip_eps)
+    return 0.5 * jnp.mean(jnp.maximum(jnp.square(values - targets), jnp.square(clipped_values - targets)))
+
+
+def annealed_learning_rate(
+    learning_rate: float, num_updates: int, steps_per_update: int, anneal: bool = True
+) -> Callable[[jnp.ndarray], jnp.ndarray]:
+    """The reference's schedule ``lr · (1 − (count // (epochs·minibatches)) / num_updates)``, constant per update."""
+    if not anneal:
+        return lambda count: jnp.asarray(learning_rate, jnp.float32)
+
+    def schedule(count):
+        finished_updates = count // steps_per_update
+        return learning_rate * (1.0 - finished_updates / num_updates)
+
+    return schedule
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Minibatching
+
+
+def split_minibatches(key: jax.Array, trajectories, window_start, num_minibatches: int):
+    """Shuffles envs and splits them into ``num_minibatches`` groups, keeping every env's full sequence.
+
+    Whole teams (all robots of an env) stay together: INDV and RNN-ID actors need the robot axis, and the critic
+    values the env's world state once for all its robots. With 16 envs and 4 minibatches a minibatch holds 4 teams,
+    i.e. as many robot sequences as the reference's split over actors.
+
+    Args:
+      key: shuffling key.
+      trajectories: pytree of ``[T, E, ...]`` arrays (time-major, env axis second).
+      window_start: pytree of ``[E, ...]`` arrays (recurrent carries at the window's start).
+      num_minibatches: M, must divide E.
+
+    Returns:
+      ``(trajectories [M, T, E/M, ...], window_start [M, E/M, ...])``.
+    """
+    num_envs = jax.tree.leaves(window_start)[0].shape[0]
+    if num_minibatches < 1 or num_envs % num_minibatches:
+        raise ValueError(f"num_minibatches={num_minibatches} must be >= 1 and divide num_envs={num_envs}")
+    permutation = jax.random.permutation(key, num_envs)
+    size = num_envs // num_minibatches
+
+    def split_time_major(x):
+        x = jnp.take(x, permutation, axis=1)
+        x = x.reshape(x.shape[0], num_minibatches, size, *x.shape[2:])
+        return jnp.swapaxes(x, 0, 1)
+
+    def split_env_major(x):
+        return jnp.take(x, permutation, axis=0).reshape(num_minibatches, size, *x.shape[1:])
+
+    return jax.tree.map(split_time_major, trajectories), jax.tree.map(split_env_major, window_start)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The algorithm
+
+
+@struct.dataclass
+class MAPPOState:
+    """Everything one seed's training carries between updates (checkpointed as a whole).
+
+    Shapes: E envs, N robots, H actor width, Hc critic width, m capabilities.
+    """
+
+    actor_params: Any
+    critic_params: Any
+    actor_opt_state: Any
+    critic_opt_state: Any
+    env_state: Any  # [E, ...]
+    actor_carry: jax.Array  # [E, N, H]
+    critic_carry: jax.Array  # [E, Hc]
+    episode_start: jax.Array  # [E] the next step starts an episode (carries are zeroed before it)
+    episode_return: jax.Array  # [E] team return (sum over robots and steps) of the running episode
+    team: jax.Array  # [N, m] this seed's fixed team (team_sampling='fixed-per-seed'), else unused zeros
+    key: jax.Array
+    update: jax.Array  # int32 number of updates done
+
+
+@struct.dataclass
+class Transition:
+    """One rollout step, batched ``[E, ...]`` (``[T, E, ...]`` once stacked by the scan)."""
+
+    inputs: PolicyInputs  # what the robots acted on
+    world_state: jax.Array  # [E, S] the critic's input
+    resets: jax.Array  # [E] this step started an episode
+    actions: jax.Array  # [E, N]
+    log_probs: jax.Array  # [E, N] log pi_old(a)
+    values: jax.Array  # [E] V_old(s)
+    rewards: jax.Array  # [E, N] individual rewards (reference: no team sum)
+    dones: jax.Array  # [E] the episode ended with this step
+    team_return: jax.Array  # [E] the episode's team return so far (complete where dones)
+    info: dict  # the env's per-env metrics
+
+
+def _check_config(algo: MAPPOConfig, max_steps: int) -> None:
+    if algo.num_envs % algo.num_minibatches:
+        raise ValueError(
+            f"algorithm.num_minibatches={algo.num_minibatches} must divide algorithm.num_envs={algo.num_envs} "
+            "(minibatches are whole teams)"
+        )
+    if not algo.windows_cross_episodes and algo.rollout_length % max_steps:
+        raise ValueError(
+            f"algorithm.rollout_length={algo.rollout_length} must be a multiple of the episode length {max_steps} "
+            "unless algorithm.windows_cross_episodes=true"
+        )
+
+
+def actor_network_config(config) -> AgentNetworkConfig:
+    """The MAPPO actor of a TrainConfig: the paper's MAPPO network (logits head, generated *hidden* layer for CASH,
+    encoder init sqrt 2; policies §2.3, §3.2) with the config's network fields."""
+    network = agent_network_config(config)
+    if network.architecture.value == "cash":
+        network = dataclasses.replace(network, generated_layer=config.algorithm.generated_layer)
+    return network
+
+
+class MAPPO:
+    """MAPPO for one :class:`~cashmarl.training.config.TrainConfig`; the engine drives it.
+
+    * :meth:`init` ``(key, seed_index) -> MAPPOState`` — per seed, on the host, outside ``vmap`` (orthogonal init).
+    * :meth:`update` ``(state) -> (state, metrics)`` — pure; one rollout + PPO epochs; vmapped over seeds.
+    * :meth:`evaluate` ``(state, key) -> metrics`` — greedy (mode) ID and OOD evaluation via the shared rollout.
+    """
+
+    def __init__(self, config, train_env=None, test_env=None):
+        self.config = config
+        self.algo: MAPPOConfig = config.algorithm
+        if train_env is None or test_env is None:
+            train_env, test_env = shared_rollout.make_task_envs(config.task)
+        self.env, self.test_env = train_env, test_env
+        _check_config(self.algo, self.env.max_steps)
+        self.num_agents = self.env.num_agents
+        self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
+        spec = InputSpec.from_env(self.env)
+        self.actor = make_agent_network(actor_network_config(config), spec)
+        self.state_dim = self.env.global_state_dim
+        critic_width = self.algo.critic_hidden_dim or self.actor.hidden_dim
+        self.critic = make_critic(CriticConfig(hidden_dim=critic_width), self.state_dim)
+        see = self.algo.critic_capabilities
+        self.critic_sees_capabilities = see == "always" or (
+            see == "auto" and config.network.architecture in ("cash", "rnn-exp", "indv")
+        )
+        self.env_steps_per_update = self.algo.num_envs * self.algo.rollout_length
+        # Same rounding as the engine (ceil), so the LR reaches 0 exactly at the engine's last update.
+        self.num_updates = max(1, math.ceil(config.run.total_timesteps / self.env_steps_per_update))
+        steps_per_update = self.algo.update_epochs * self.algo.num_minibatches
+        self.actor_schedule = annealed_learning_rate(
+            self.algo.actor_lr, self.num_updates, steps_per_update, self.algo.anneal_lr
+        )
+        critic_schedule = annealed_learning_rate(
+            self.algo.critic_lr, self.num_updates, steps_per_update, self.algo.anneal_lr
+        )
+        # Separate optimisers, each with its own global-norm clip (reference: one TrainState per network).
+        self.actor_optimiser = optax.chain(
+            optax.clip_by_global_norm(self.algo.max_grad_norm), optax.adam(self.actor_schedule, eps=self.algo.adam_eps)
+        )
+        self.critic_optimiser = optax.chain(
+            optax.clip_by_global_norm(self.algo.max_grad_norm), optax.adam(critic_schedule, eps=self.algo.adam_eps)
+        )
+        self.greedy = shared_rollout.greedy_policy(self.actor)  # argmax logits = the categorical's mode
+        self._seed_teams = None
+        self._init_actor = jax.jit(self.actor.init)
+        self._init_critic = jax.jit(self.critic.init)
+        self._init_envs = jax.jit(self._reset)
+
+    def _initial_envs(self, key, team):
+        if self.algo.windows_cross_episodes:
+            return self._init_envs(key, team)
+        # Whole-episode windows reset the envs at every window start; a placeholder of the right shapes will do
+        # (and spares compiling a reset just for init).
+        shapes = jax.eval_shape(self._reset, key, team)
+        return jax.tree.map(lambda leaf: jnp.zeros(leaf.shape, leaf.dtype), shapes)
+
+    # ------------------------------------------------------------------------------------------------- init
+    def team_for_seed(self, key: jax.Array, seed: int | None = None) -> jax.Array:
+        """The fixed training team ``[N, m]`` of seed ``seed`` (team_sampling='fixed-per-seed').
+
+        Seed i gets row i of ``per_seed_teams`` drawn with the same key as QMIX's, so both algorithms train seed i
+        on the same team (distinct teams across seeds where the set allows). Without a seed index the team is drawn
+        from ``key``.
+        """
+        run = self.config.run
+        if seed is None:
+            return self.env.teams.sample(jax.random.fold_in(key, 7919))
+        if not 0 <= seed < run.num_seeds:
+            raise ValueError(f"seed={seed} is out of range; this run has seeds 0..{run.num_seeds - 1}")
+        if self._seed_teams is None:
+            self._seed_teams = per_seed_teams(self.env.teams, run.num_seeds, jax.random.PRNGKey(run.seed + 7919))
+        return self._seed_teams[seed]
+
+    def init(self, key: jax.Array, seed: int | None = None) -> MAPPOState:
+        """Seed ``seed``'s initial state (the engine passes the index). Host-side, outside ``vmap`` (orthogonal
+        inits use QR)."""
+        team = (
+            self.team_for_seed(key, seed)
+            if self.fixed_teams
+            else jnp.zeros((self.num_agents, self.env.num_capabilities), jnp.float32)
+        )
+        key_actor, key_critic, key_reset, key = jax.random.split(key, 4)
+        # jit without vmap is safe (the QR deadlock needs a batched QR) and much faster than op-by-op dispatch.
+        actor_params = self._init_actor(key_actor)
+        critic_params = self._init_critic(key_critic)
+        E = self.algo.num_envs
+        return MAPPOState(
+            actor_params=actor_params,
+            critic_params=critic_params,
+            actor_opt_state=self.actor_optimiser.init(actor_params),
+            critic_opt_state=self.critic_optimiser.init(critic_params),
+            env_state=self._initial_envs(key_reset, team),
+            actor_carry=self.actor.initial_carry((E,)),
+            critic_carry=self.critic.initial_carry((E,)),
+            episode_start=jnp.ones((E,), bool),
+            episode_return=jnp.zeros((E,), jnp.float32),
+            team=team,
+            key=key,
+            update=jnp.zeros((), jnp.int32),
+        )
+
+    def _reset(self, key, team):
+        keys = jax.random.split(key, self.algo.num_envs)
+        if self.fixed_teams:
+            teams = jnp.broadcast_to(team, (self.algo.num_envs, *team.shape))
+            return jax.vmap(self.env.reset_to_team)(keys, teams)[1]
+        return jax.vmap(self.env.reset)(keys)[1]
+
+    # ---------------------------------------------------------------------------------------------- rollout
+    def world_state(self, inputs: PolicyInputs) -> jax.Array:
+        """The critic's input ``[..., S]``: every robot's observation and (if seen) capabilities (policies §4)."""
+        if not self.critic_sees_capabilities:
+            inputs = inputs.replace(
+                capabilities=jnp.zeros_like(inputs.capabilities),
+                teammate_capabilities=jnp.zeros_like(inputs.teammate_capabilities),
+            )
+        return shared_rollout.global_state_from_inputs(inputs)
+
+    def collect(self, state: MAPPOState) -> tuple[MAPPOState, Transition, jax.Array]:
+        """Plays ``rollout_length`` steps in ``num_envs`` envs with sampled actions.
+
+        Default (whole episodes): every ``max_steps`` the envs are reset and stepped without auto-reset, so a window
+        is ``rollout_length / max_steps`` complete episodes (no reset computed per step, no bootstrap needed).
+        ``windows_cross_episodes``: the envs auto-reset and run on across windows; carries travel with them.
+
+        Returns ``(state after the window, transitions [T, E, ...], bootstrap value [E])``.
+        """
+        env, E = self.env, self.algo.num_envs
+        cross = self.algo.windows_cross_episodes
+
+        def one_step(carry, step_key):
+            env_state, actor_carry, critic_carry, starts, episode_return = carry
+            key_act, key_env, key_reset = jax.random.split(step_key, 3)
+            inputs = jax.vmap(env.policy_inputs)(env_state)
+            world = self.world_state(inputs)
+            actor_carry, logits = self.actor.step(state.actor_params, actor_carry, inputs, starts)
+            critic_carry, values = self.critic.step(state.critic_params, critic_carry, world, starts)
+            actions = categorical_sample(key_act, logits).astype(jnp.int32)
+            env_keys = jax.random.split(key_env, E)
+            if not cross:
+                _, env_state, rewards, dones, info = jax.vmap(env.step_env)(env_keys, env_state, actions)
+            elif self.fixed_teams:
+                fresh = self._reset(key_reset, state.team)
+                _, env_state, rewards, dones, info = jax.vmap(env.step)(env_keys, env_state, actions, fresh)
+            else:
+                _, env_state, rewards, dones, info = jax.vmap(env.step)(env_keys, env_state, actions)
+            rewards = jnp.stack([rewards[agent] for agent in env.agents], axis=-1)
+            done = dones["__all__"]
+            episode_return = episode_return + rewards.sum(-1)  # known_bugs #38: sum over robots and steps
+            transition = Transition(
+                inputs=inputs,
+                world_state=world,
+                resets=starts,
+                actions=actions,
+                log_probs=categorical_log_prob(logits, actions),
+                values=values,
+                rewards=rewards,
+                dones=done,
+                team_return=episode_return,
+                info=info,
+            )
+            episode_return = jnp.where(done, 0.0, episode_return)
+            return (env_state, actor_carry, critic_carry, done, episode_return), transition
+
+        key, rollout_key = jax.random.split(state.key)
+        carry = (state.env_state, state.actor_carry, state.critic_carry, state.episode_start, state.episode_return)
+        if cross:
+            carry, transitions = jax.lax.scan(one_step, carry, jax.random.split(rollout_key, self.algo.rollout_length))
+        else:
+
+            def one_episode(carry, episode_key):
+                key_reset, key_steps = jax.random.split(episode_key)
+                carry = (self._reset(key_reset, state.team), *carry[1:])  # carries reset via starts = previous done
+                return jax.lax.scan(one_step, carry, jax.random.split(key_steps, env.max_steps))
+
+            episodes = self.algo.rollout_length // env.max_steps
+            carry, transitions = jax.lax.scan(one_episode, carry, jax.random.split(rollout_key, episodes))
+            transitions = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), transitions)
+        env_state, actor_carry, critic_carry, starts, episode_return = carry
+        if cross:
+            final_world = self.world_state(jax.vmap(env.policy_inputs)(env_state))
+            _, last_value = self.critic.step(state.critic_params, critic_carry, final_world, starts)
+        else:
+            last_value = jnp.zeros((E,), jnp.float32)  # the window ends with every episode: nothing to bootstrap
+        new_state = state.replace(
+            env_state=env_state,
+            actor_carry=actor_carry,
+            critic_carry=critic_carry,
+            episode_start=starts,
+            episode_return=episode_return,
+            key=key,
+        )
+        return new_state, transitions, last_value
+
+    # ------------------------------------------------------------------------------------------------- losses
+    def actor_loss(self, actor_params, batch, carry):
+        """Clipped surrogate − entropy bonus on one minibatch ``[T, B, N]``."""
+        _, logits = self.actor.unroll(actor_params, carry, batch["inputs"], batch["resets"])
+        log_probs = categorical_log_prob(logits, batch["actions"])
+        advantages = batch["advantages"]
+        if self.algo.normalise_advantages:
+            advantages = normalise_advantages(advantages)
+        surrogate, clip_fraction = clipped_surrogate_loss(log_probs, batch["log_probs"], advantages, self.algo.clip_eps)
+        entropy = categorical_entropy(logits).mean()
+        log_ratio = log_probs - batch["log_probs"]
+        approx_kl = jnp.mean(jnp.exp(log_ratio) - 1.0 - log_ratio)  # non-negative estimator (Schulman's k3)
+        loss = surrogate - self.algo.entropy_coef * entropy
+        return loss, {"actor_loss": surrogate, "entropy": entropy, "approx_kl": approx_kl, "clip_fraction": clip_fraction}
+
+    def critic_loss(self, critic_params, batch, carry):
+        """Clipped value loss; one value per env broadcast to its robots' individual targets ``[T, B, N]``."""
+        _, values = self.critic.unroll(critic_params, carry, batch["world_state"], batch["resets"])
+        targets = batch["targets"]
+        value_loss = clipped_value_loss(
+            jnp.broadcast_to(values[..., None], targets.shape),
+            jnp.broadcast_to(batch["values"][..., None], targets.shape),
+            targets,
+            self.algo.clip_eps,
+        )
+        return self.algo.value_coef * value_loss, {"value_loss": value_loss}
+
+    # ------------------------------------------------------------------------------------------------- update
+    def update(self, state: MAPPOState) -> tuple[MAPPOState, dict]:
+        """One MAPPO update (pure; vmap it over seeds)."""
+        window_start = {"actor": state.actor_carry, "critic": state.critic_carry}
+        state, transitions, last_value = self.collect(state)
+        N = self.num_agents
+        shape = transitions.rewards.shape  # [T, E, N]
+        advantages, targets = generalized_advantage_estimates(
+            transitions.rewards,
+            jnp.broadcast_to(transitions.values[..., None], shape),
+            jnp.broadcast_to(transitions.dones[..., None], shape),
+            jnp.broadcast_to(last_value[:, None], shape[1:]),
+            self.algo.gamma,
+            self.algo.gae_lambda,
+        )
+        batch = {
+            "inputs": transitions.inputs,
+            "world_state": transitions.world_state,
+            "resets": transitions.resets,
+            "actions": transitions.actions,
+            "log_probs": transitions.log_probs,
+            "values": transitions.values,
+            "advantages": advantages,
+            "targets": targets,
+        }
+        del N
+
+        def minibatch_step(train, minibatch):
+            actor_params, critic_params, actor_opt, critic_opt = train
+            batch, start = minibatch
+            actor_grads, actor_metrics = jax.grad(self.actor_loss, has_aux=True)(actor_params, batch, start["actor"])
+            critic_grads, critic_metrics = jax.grad(self.critic_loss, has_aux=True)(
+                critic_params, batch, start["critic"]
+            )
+            updates, actor_opt = self.actor_optimiser.update(actor_grads, actor_opt, actor_params)
+            actor_params = optax.apply_updates(actor_params, updates)
+            updates, critic_opt = self.critic_optimiser.update(critic_grads, critic_opt, critic_params)
+            critic_params = optax.apply_updates(critic_params, updates)
+            metrics = {**actor_metrics, **critic_metrics, "grad_norm_actor": optax.global_norm(actor_grads)}
+            return (actor_params, critic_params, actor_opt, critic_opt), metrics
+
+        def epoch(train, epoch_key):
+            minibatches = split_minibatches(epoch_key, batch, window_start, self.algo.num_minibatches)
+            return jax.lax.scan(minibatch_step, train, minibatches)
+
+        key, epochs_key = jax.random.split(state.key)
+        train = (state.actor_params, state.critic_params, state.actor_opt_state, state.critic_opt_state)
+        train, loss_metrics = jax.lax.scan(epoch, train, jax.random.split(epochs_key, self.algo.update_epochs))
+        actor_params, critic_params, actor_opt, critic_opt = train
+        metrics = {name: value.mean() for name, value in loss_metrics.items()}
+        metrics["actor_lr"] = self.actor_schedule(state.update * self.algo.update_epochs * self.algo.num_minibatches)
+        metrics.update(self._episode_metrics(transitions))
+        state = state.replace(
+            actor_params=actor_params,
+            critic_params=critic_params,
+            actor_opt_state=actor_opt,
+            critic_opt_state=critic_opt,
+            key=key,
+            update=state.update + 1,
+        )
+        return state, metrics
+
+    @staticmethod
+    def _episode_metrics(transitions: Transition) -> dict:
+        """Means over the training episodes that ended in this window (NaN if none did)."""
+        ended = transitions.dones.astype(jnp.float32)
+        count = ended.sum()
+
+        def mean_at_end(values):
+            total = jnp.sum(jnp.asarray(values, jnp.float32) * ended)
+            return jnp.where(count > 0, total / jnp.maximum(count, 1.0), jnp.nan)
+
+        # The engine prefixes "train/": these become train/team_return, train/success, ...
+        metrics = {"team_return": mean_at_end(transitions.team_return)}
+        for name, value in transitions.info.items():
+            metrics[name] = mean_at_end(value)
+        metrics["episodes"] = count
+        return metrics
+
+    # ----------------------------------------------------------------------------------------------- evaluate
+    def evaluate(self, state: MAPPOState, key: jax.Array, episodes: int | None = None) -> dict:
+        """Greedy (mode) evaluation on training (ID) and test (OOD) teams; pure, vmappable over seeds."""
+        episodes = episodes or self.config.run.eval_episodes
+        evaluator = shared_rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, episodes)
+        return evaluator(state.actor_params, key, state.team if self.fixed_teams else None)
+
+    def policy(self):
+        """``(params_of(state), greedy Policy)``: the trained actor for ``cashmarl eval`` / rendering."""
+        return (lambda state: state.actor_params), self.greedy
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Paper presets and registration
+
+EPISODE_LENGTH = 50  # every task's max_steps (the engine's TaskConfig has no episode-length option)
+
+
+def paper_preset(task: str, architecture: str) -> dict:
+    """Paper MAPPO settings for ``task × architecture`` (appendix "MAPPO"; policies_and_algorithms.md §2.3, §3.2, §9).
+
+    CASH: actor GRU 32, hypernetworks 16 wide, critic 32 wide (the CASH runs set FC = GRU = 32, which shrinks the
+    critic too; known_bugs #29). RNN-EXP / RNN-IMP / RNN-ID / INDV: 128. Weight-hypernet init 0.2, 10e6 env steps,
+    16 greedy test episodes per evaluation (reference MAPPO tests on 16 envs). INDV and RNN-ID train each seed on one fixed team (known_bugs #57, #58).
+    """
+    preset = {
+        "network": {**paper_network_widths("mappo", task, architecture), "hyper_init_scale": 0.2},
+        "run": {"total_timesteps": 10_000_000, "eval_episodes": 16},
+    }
+    if architecture in ("indv", "rnn-id"):
+        preset["task"] = {"team_sampling": "fixed-per-seed"}
+    return preset
+
+
+def check_config(config) -> None:
+    """Rejects MAPPO settings that cannot run, before anything compiles (one-line ValueError)."""
+    algo = config.algorithm
+    for name in ("num_envs", "rollout_length", "update_epochs", "num_minibatches"):
+        value = getattr(algo, name)
+        if value < 1:
+            raise ValueError(f"algorithm.{name} must be >= 1, got {value}")
+    for name in ("clip_eps", "entropy_coef", "value_coef", "actor_lr", "critic_lr", "adam_eps", "max_grad_norm",
+                 "critic_hidden_dim"):
+        value = getattr(algo, name)
+        if value < 0:
+            raise ValueError(f"algorithm.{name} must be >= 0, got {value}")
+    for name in ("gamma", "gae_lambda"):
+        value = getattr(algo, name)
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"algorithm.{name}={value} must lie in [0, 1]")
+    _check_config(algo, EPISODE_LENGTH)
+    if algo.generated_layer == "output" and config.network.architecture != "cash":
+        raise ValueError("algorithm.generated_layer='output' applies to architecture 'cash' only")
+
+
+def build(config) -> MAPPO:
+    """The engine's builder: a :class:`MAPPO` for a validated TrainConfig."""
+    return MAPPO(config)
+
+
+def _register():
+    from cashmarl.training.config import AlgorithmEntry, register_algorithm
+
+    return register_algorithm(
+        AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=build, preset=paper_preset, check=check_config)
+    )
+
+
+ENTRY = _register()

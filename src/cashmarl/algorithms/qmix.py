@@ -1,0 +1,354 @@
+"""QMIX with recurrent agents (any architecture), a monotonic mixer, double Q-learning and TD(λ) targets.
+
+One ``update`` = collect ``num_envs`` whole episodes with ε-greedy actions, add them to an episode replay buffer, and
+(once the buffer holds a batch) take one gradient step on ``batch_size`` sampled episodes; the target network is a
+hard copy every ``target_update_interval`` updates. All of it is pure and runs inside the engine's compiled chunks.
+
+Loss per sampled episode (time-major, ``T = 50`` transitions)::
+
+    Q_tot(s_t, a_t)  = Mixer_θ(Q_i(τ_i^t, a_i^t), s_t)
+    a*_i^{t+1}       = argmax_a Q_i^θ(τ_i^{t+1}, a)                     (double Q: online net picks)
+    Q̂_tot(t+1)       = Mixer_θ⁻(Q_i^θ⁻(τ_i^{t+1}, a*_i^{t+1}), s_{t+1})  (target net evaluates)
+    G_t              = TD(λ) of the team rewards r_t = Σ_i r_i^t, bootstrapping Q̂_tot; 0 past the episode's end
+    loss             = mean_t,b 0.5 (Q_tot − stopgrad(G_t))²
+
+References:
+  Rashid et al., "QMIX", ICML 2018; policies_and_algorithms.md §8 (every hyperparameter); known_bugs.md §D
+  (#33–37, what we correct); docs/deviations_parts/qmix.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import flashbax as fbx
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from cashmarl.algorithms.targets import td_lambda_returns
+from cashmarl.networks.agents import InputSpec, make_agent_network
+from cashmarl.networks.mixer import QMixer
+from cashmarl.tasks.base import PolicyInputs
+from cashmarl.tasks.teams import per_seed_teams
+from cashmarl.training import config as config_lib
+from cashmarl.training import rollout
+
+
+@dataclass(frozen=True)
+class QMIXConfig:
+    """QMIX hyperparameters (paper Table "Hyperparameters for QMix (JaxMARL)"; reference qmix_mpe.yaml)."""
+
+    num_envs: int = 8
+    """Parallel envs; each update collects one whole episode per env (reference NUM_ENVS = 8)."""
+    lr: float = 0.005
+    """AdamW learning rate at the start (paper 0.005)."""
+    lr_linear_decay: bool = True
+    """Decay the learning rate linearly to 0 over the run's gradient steps (paper: linear decay)."""
+    buffer_size: int = 5000
+    """Replay capacity in episodes, FIFO (paper 5000)."""
+    batch_size: int = 32
+    """Episodes per gradient step (paper 32)."""
+    epsilon_start: float = 1.0
+    """ε at the start of training."""
+    epsilon_finish: float = 0.05
+    """ε after annealing."""
+    epsilon_anneal_transitions: int = 800_000
+    """Env transitions (summed over envs) over which ε anneals linearly. The paper's "anneal time 100000" counts the
+    reference's per-env step counter (+50 per update of 8 envs), i.e. 800,000 transitions (known_bugs.md #34)."""
+    mixer_embed_dim: int = 32
+    """Mixer embedding width E (paper 32)."""
+    mixer_hypernet_hidden: int = 64
+    """Hidden width of the mixer's weight hypernetworks (paper 64)."""
+    mixer_init_scale: float = 1e-5
+    """Orthogonal init scale of the mixer's layers (paper 1e-5)."""
+    max_grad_norm: float = 25.0
+    """Global-norm gradient clipping (paper 25)."""
+    target_update_interval: int = 200
+    """Hard copy of the online to the target networks every this many updates (paper 200)."""
+    adam_eps: float = 0.001
+    """AdamW epsilon (paper 0.001)."""
+    weight_decay: float = 0.00001
+    """AdamW weight decay (paper 0.00001)."""
+    td_lambda: float = 0.6
+    """λ of the TD(λ) targets (paper 0.6)."""
+    gamma: float = 0.9
+    """Discount factor (paper 0.9)."""
+    double_q: bool = True
+    """Double Q-learning: the online network picks the next actions, the target network evaluates them."""
+    mixer_zero_capabilities: bool | None = None
+    """Zero the capability entries of the mixer's global state; None = only for rnn-imp and rnn-id (the reference's
+    capability-unaware runs gave the mixer no capabilities)."""
+
+
+@struct.dataclass
+class QMIXState:
+    """Per-seed QMIX training state (everything a checkpoint needs to resume exactly)."""
+
+    params: dict
+    target_params: dict
+    opt_state: Any
+    buffer: Any
+    rng: jax.Array
+    update: jax.Array
+    team: jax.Array  # [N, m] this seed's fixed training team ('fixed-per-seed'); unused with 'resample'
+
+
+def epsilon_at(qc: QMIXConfig, transitions):
+    """ε after ``transitions`` env transitions: linear from ``epsilon_start`` to ``epsilon_finish``, then flat."""
+    fraction = jnp.clip(jnp.asarray(transitions, jnp.float32) / qc.epsilon_anneal_transitions, 0.0, 1.0)
+    return qc.epsilon_start + fraction * (qc.epsilon_finish - qc.epsilon_start)
+
+
+class QMIX:
+    """QMIX on the shared engine (see :class:`cashmarl.training.engine.Algorithm`)."""
+
+    def __init__(self, config: config_lib.TrainConfig):
+        self.config = config
+        qc: QMIXConfig = config.algorithm
+        self.qc = qc
+        self.train_env, self.test_env = rollout.make_task_envs(config.task)
+        env = self.train_env
+        self.num_agents = env.num_agents
+        self.max_steps = env.max_steps
+        self.env_steps_per_update = qc.num_envs * env.max_steps
+        self.num_updates = max(1, math.ceil(config.run.total_timesteps / self.env_steps_per_update))
+        self.network = make_agent_network(config_lib.agent_network_config(config), InputSpec.from_env(env))
+        self.mixer = QMixer(
+            num_agents=env.num_agents,
+            embed_dim=qc.mixer_embed_dim,
+            hypernet_hidden=qc.mixer_hypernet_hidden,
+            init_scale=qc.mixer_init_scale,
+        )
+        self.state_dim = env.global_state_dim
+        zero_caps = qc.mixer_zero_capabilities
+        arch = config.network.architecture
+        self.mixer_zero_capabilities = arch in ("rnn-imp", "rnn-id") if zero_caps is None else zero_caps
+        self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
+        if self.fixed_teams:
+            # Seed i trains on team i of a deterministic draw from the training teams (known_bugs.md #57).
+            self.seed_teams = per_seed_teams(
+                env.teams, config.run.num_seeds, jax.random.PRNGKey(config.run.seed + 7919)
+            )
+
+        # Episodes as buffer items: one item = one whole episode, [T, ...] (reference: flashbax trajectory buffer).
+        rows = max(1, qc.buffer_size // qc.num_envs)
+        self.buffer = fbx.make_trajectory_buffer(
+            add_batch_size=qc.num_envs,
+            sample_batch_size=qc.batch_size,
+            sample_sequence_length=1,
+            period=1,
+            # Sample only once a whole batch of distinct episodes is stored (known_bugs.md #36).
+            min_length_time_axis=max(1, math.ceil(qc.batch_size / qc.num_envs)),
+            max_length_time_axis=rows,
+        )
+        schedule = (
+            optax.linear_schedule(qc.lr, 0.0, self.num_updates) if qc.lr_linear_decay else optax.constant_schedule(qc.lr)
+        )
+        self.optimizer = optax.chain(
+            optax.clip_by_global_norm(qc.max_grad_norm),
+            optax.adamw(learning_rate=schedule, eps=qc.adam_eps, weight_decay=qc.weight_decay),
+        )
+        # jit (one seed, never vmapped): compiled once instead of op-by-op initialisation per seed.
+        self._init_params = jax.jit(self._init_params_eager)
+        self.evaluator = rollout.make_id_ood_evaluator(
+            self.train_env, self.test_env, rollout.greedy_policy(self.network), config.run.eval_episodes
+        )
+
+    # ------------------------------------------------------------------------------------------------ state
+    def _example_episode(self):
+        env, t = self.train_env, self.max_steps
+        n, m, k = env.num_agents, env.num_capabilities, env.num_teammates_observed
+        return {
+            "inputs": PolicyInputs(
+                observation=jnp.zeros((t, n, env.task_obs_dim), jnp.float32),
+                capabilities=jnp.zeros((t, n, m), jnp.float32),
+                teammate_capabilities=jnp.zeros((t, n, k, m), jnp.float32),
+            ),
+            "actions": jnp.zeros((t, n), jnp.int32),
+            "team_rewards": jnp.zeros((t,), jnp.float32),
+            "dones": jnp.zeros((t,), jnp.bool_),
+        }
+
+    def _init_params_eager(self, key):
+        key_agent, key_mixer = jax.random.split(key)
+        agent_params = self.network.init(key_agent)
+        mixer_params = self.mixer.init(key_mixer, jnp.zeros((1, self.num_agents)), jnp.zeros((1, self.state_dim)))
+        return {"agent": agent_params, "mixer": mixer_params}
+
+    def init(self, key, seed: int = 0) -> QMIXState:
+        """Host-side, per seed (orthogonal inits are never vmapped)."""
+        key_params, key_run = jax.random.split(key)
+        params = self._init_params(key_params)
+        if self.fixed_teams:
+            team = self.seed_teams[seed]
+        else:
+            team = jnp.zeros((self.num_agents, self.train_env.num_capabilities), jnp.float32)
+        return QMIXState(
+            params=params,
+            target_params=jax.tree.map(jnp.copy, params),
+            opt_state=self.optimizer.init(params),
+            buffer=jax.jit(self.buffer.init)(self._example_episode()),
+            rng=key_run,
+            update=jnp.zeros((), jnp.int32),
+            team=team,
+        )
+
+    # ------------------------------------------------------------------------------------------------ acting
+    def _exploring_policy(self, epsilon) -> rollout.Policy:
+        network, num_actions = self.network, self.train_env.num_actions
+
+        def act(params, carry, inputs, resets, key):
+            carry, q_values = network.step(params, carry, inputs, resets)
+            key_explore, key_random = jax.random.split(key)
+            greedy = jnp.argmax(q_values, axis=-1)
+            random_actions = jax.random.randint(key_random, greedy.shape, 0, num_actions)
+            explore = jax.random.uniform(key_explore, greedy.shape) < epsilon
+            return carry, jnp.where(explore, random_actions, greedy).astype(jnp.int32)
+
+        return rollout.Policy(init_carry=network.initial_carry, act=act)
+
+    def policy(self):
+        """``(params_of, greedy policy)``."""
+        return (lambda state: state.params["agent"]), rollout.greedy_policy(self.network)
+
+    def evaluate(self, state: QMIXState, key) -> dict:
+        return self.evaluator(state.params["agent"], key, state.team if self.fixed_teams else None)
+
+    # ------------------------------------------------------------------------------------------------ learning
+    def _mixer_state(self, inputs: PolicyInputs):
+        if self.mixer_zero_capabilities:
+            inputs = inputs.replace(
+                capabilities=jnp.zeros_like(inputs.capabilities),
+                teammate_capabilities=jnp.zeros_like(inputs.teammate_capabilities),
+            )
+        return rollout.global_state_from_inputs(inputs)
+
+    def loss(self, params, target_params, episodes):
+        """TD(λ) QMIX loss on a batch of episodes (time-major ``[T, B, ...]``); returns (loss, aux metrics)."""
+        qc = self.qc
+        inputs = episodes["inputs"]
+        steps, batch = episodes["team_rewards"].shape
+        resets = jnp.zeros((steps, batch), bool).at[0].set(True)
+        carry = self.network.initial_carry((batch,))
+        # Online and target Q-values in ONE unroll: the two parameter sets are stacked on a vmap axis, so the GRU's
+        # sequential scan runs once with batched matmuls instead of twice (gradients reach the online half only).
+        stacked = jax.tree.map(
+            lambda online, target: jnp.stack([online, jax.lax.stop_gradient(target)]),
+            params["agent"], target_params["agent"],
+        )
+        _, q_both = jax.vmap(self.network.unroll, in_axes=(0, None, None, None))(stacked, carry, inputs, resets)
+        q_online, q_target = q_both[0], q_both[1]  # [T, B, N, A] each
+        actions = episodes["actions"][..., None]
+        chosen_q = jnp.take_along_axis(q_online, actions, axis=-1)[..., 0]  # [T, B, N]
+        if qc.double_q:
+            next_actions = jnp.argmax(jax.lax.stop_gradient(q_online[1:]), axis=-1)[..., None]
+        else:
+            next_actions = jnp.argmax(q_target[1:], axis=-1)[..., None]
+        next_q = jnp.take_along_axis(q_target[1:], next_actions, axis=-1)[..., 0]  # [T-1, B, N]
+        mixer_state = self._mixer_state(inputs)  # [T, B, S]
+        q_tot = self.mixer.apply(params["mixer"], chosen_q, mixer_state)  # [T, B]
+        next_q_tot = self.mixer.apply(target_params["mixer"], next_q, mixer_state[1:])  # [T-1, B]
+        # After the episode's last transition there is no next state: bootstrap 0 (dones[-1] is true as well).
+        next_values = jnp.concatenate([next_q_tot, jnp.zeros((1, batch), next_q_tot.dtype)], axis=0)
+        targets = td_lambda_returns(
+            episodes["team_rewards"], next_values, episodes["dones"], qc.gamma, qc.td_lambda
+        )
+        td_error = q_tot - jax.lax.stop_gradient(targets)
+        loss = 0.5 * jnp.mean(td_error**2)
+        return loss, {"q_tot": q_tot.mean(), "td_target": targets.mean()}
+
+    def update(self, state: QMIXState):
+        qc = self.qc
+        rng, key_collect, key_sample = jax.random.split(state.rng, 3)
+        epsilon = epsilon_at(qc, state.update * self.env_steps_per_update)
+        collected = rollout.rollout_episodes(
+            self.train_env,
+            self._exploring_policy(epsilon),
+            state.params["agent"],
+            key_collect,
+            qc.num_envs,
+            teams=state.team if self.fixed_teams else None,
+        )
+        episode_batch = {
+            "inputs": collected.inputs,
+            "actions": collected.actions,
+            "team_rewards": collected.team_rewards,
+            "dones": collected.dones,
+        }
+        # [T, E, ...] -> [E, 1, T, ...]: each env row receives one item (a whole episode) per update.
+        items = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1)[:, None], episode_batch)
+        buffer = self.buffer.add(state.buffer, items)
+
+        def learn(_):
+            sampled = self.buffer.sample(buffer, key_sample).experience
+            episodes = jax.tree.map(lambda x: jnp.swapaxes(x[:, 0], 0, 1), sampled)  # [T, B, ...]
+            (loss, aux), grads = jax.value_and_grad(self.loss, has_aux=True)(
+                state.params, state.target_params, episodes
+            )
+            updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
+            params = optax.apply_updates(state.params, updates)
+            return params, opt_state, {"loss": loss, "grad_norm": optax.tree.norm(grads), **aux}
+
+        def wait(_):
+            nan = jnp.full((), jnp.nan, jnp.float32)
+            return state.params, state.opt_state, {"loss": nan, "grad_norm": nan, "q_tot": nan, "td_target": nan}
+
+        params, opt_state, learn_metrics = jax.lax.cond(self.buffer.can_sample(buffer), learn, wait, None)
+        update = state.update + 1
+        copy_target = update % qc.target_update_interval == 0
+        target_params = jax.tree.map(
+            lambda online, target: jnp.where(copy_target, online, target), params, state.target_params
+        )
+        train_metrics = {k: v.mean() for k, v in rollout.episode_metrics(collected).items()}
+        metrics = {**learn_metrics, **train_metrics, "epsilon": epsilon}
+        new_state = state.replace(
+            params=params, target_params=target_params, opt_state=opt_state, buffer=buffer, rng=rng, update=update
+        )
+        return new_state, metrics
+
+
+# ---------------------------------------------------------------------------------------------------- registry
+
+
+def preset(task: str, architecture: str) -> dict:
+    """Paper settings for QMIX × task × architecture (policies_and_algorithms.md §8.1, §7, §11)."""
+    widths = config_lib.paper_network_widths("qmix", task, architecture)
+    overrides: dict = {"network": widths, "run": {"total_timesteps": 5_000_000, "eval_interval": 50_000}}
+    if architecture in ("indv", "rnn-id"):
+        # Paper: INDV/RNN-ID train each seed on a single fixed team (known_bugs.md #57-58).
+        overrides["task"] = {"team_sampling": "fixed-per-seed"}
+    return overrides
+
+
+def _check(config: config_lib.TrainConfig) -> None:
+    qc: QMIXConfig = config.algorithm
+    for name in ("num_envs", "buffer_size", "batch_size", "epsilon_anneal_transitions", "mixer_embed_dim",
+                 "mixer_hypernet_hidden", "target_update_interval"):
+        if getattr(qc, name) < 1:
+            raise ValueError(f"algorithm.{name} must be >= 1, got {getattr(qc, name)}")
+    for name in ("lr", "max_grad_norm", "adam_eps"):
+        if getattr(qc, name) <= 0:
+            raise ValueError(f"algorithm.{name} must be > 0, got {getattr(qc, name)}")
+    for name in ("gamma", "td_lambda", "epsilon_start", "epsilon_finish"):
+        if not 0.0 <= getattr(qc, name) <= 1.0:
+            raise ValueError(f"algorithm.{name} must be in [0, 1], got {getattr(qc, name)}")
+    if qc.batch_size > qc.buffer_size:
+        raise ValueError(f"algorithm.batch_size={qc.batch_size} exceeds algorithm.buffer_size={qc.buffer_size}")
+    if qc.buffer_size < qc.num_envs:
+        raise ValueError(f"algorithm.buffer_size={qc.buffer_size} is smaller than algorithm.num_envs={qc.num_envs}")
+
+
+def make_train(config: config_lib.TrainConfig):
+    """PureJaxRL-style ``train(rng)`` for one QMIX seed (see :func:`cashmarl.training.engine.make_train`)."""
+    from cashmarl.training.engine import make_train as _make_train
+
+    return _make_train(config, QMIX(config))
+
+
+config_lib.register_algorithm(
+    config_lib.AlgorithmEntry(name="qmix", config_cls=QMIXConfig, build=QMIX, preset=preset, check=_check)
+)

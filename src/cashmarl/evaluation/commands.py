@@ -1,0 +1,237 @@
+"""Argument parsers and handlers of ``cashmarl eval``, ``cashmarl render`` and ``cashmarl reproduce``.
+
+``cashmarl.cli`` registers them with :func:`add_parsers` (or the three ``add_*_parser`` functions); each parser sets
+``handler`` to its ``run_*`` function, which returns the process exit status. Bad input (missing run, unreadable team
+file, unknown experiment or budget, unwritable output) prints one line ``cashmarl <command>: error: …`` on stderr,
+returns 2 and writes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = [
+    "add_parsers",
+    "add_eval_parser",
+    "add_render_parser",
+    "add_reproduce_parser",
+    "run_eval",
+    "run_render",
+    "run_reproduce",
+]
+
+
+def _fail(command: str, error: Exception) -> int:
+    message = " ".join(str(error).split()) or type(error).__name__
+    print(f"cashmarl {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _list(text: str | None):
+    return None if text is None else tuple(part.strip() for part in text.split(",") if part.strip())
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _check_output_file(path: str, suffix: str | None = None) -> Path:
+    out = Path(path)
+    if suffix is not None and out.suffix.lower() != suffix:
+        raise ValueError(f"output {path!r} must end in {suffix}")
+    directory = out.parent if str(out.parent) else Path(".")
+    if not directory.is_dir():
+        raise ValueError(f"cannot write {path!r}: directory {str(directory)!r} does not exist")
+    if out.is_dir():
+        raise ValueError(f"cannot write {path!r}: it is a directory")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# cashmarl eval
+
+
+def add_eval_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluate a trained run greedily (success, return, fires/makespan, SND)",
+        description=(
+            "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
+            "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
+            "--json also writes the numbers (per seed, mean ± std, 95%% bootstrap CI, per team). A team file of "
+            "another team size works for CASH / RNN-EXP / RNN-IMP runs trained with task.neighbours=k."
+        ),
+    )
+    parser.add_argument("run", help="run folder written by `cashmarl train`")
+    parser.add_argument("--teams", default="test",
+                        help="'train', 'test' (default) or a team file (.yaml/.yml/.json, see docs/teams.md)")
+    parser.add_argument("--episodes", type=_positive_int, default=32, help="greedy episodes per seed (default 32)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
+    parser.add_argument("--update", type=int, default=None, help="evaluate this checkpoint instead of the newest")
+    parser.add_argument("--json", default=None, metavar="OUT", help="also write the results as JSON to OUT")
+    parser.set_defaults(handler=run_eval)
+    return parser
+
+
+def run_eval(args) -> int:
+    from cashmarl.evaluation import evaluate
+
+    try:
+        json_path = _check_output_file(args.json, ".json") if args.json else None
+        result = evaluate.evaluate_run(args.run, args.teams, episodes=args.episodes, seed=args.seed,
+                                       update=args.update)
+        summary = result.summary()
+        print(evaluate.format_result(result, summary))
+        if json_path is not None:
+            evaluate.write_json_atomic(json_path, summary)
+            print(f"wrote {json_path}")
+    except ValueError as error:
+        return _fail("eval", error)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# cashmarl render
+
+
+def add_render_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "render",
+        help="animate one episode of a trained run (or the expert) as a GIF",
+        description=(
+            "Play one greedy episode and write it as an animated GIF (one frame per step plus the reset). Robots "
+            "are drawn by capability; fires (covered or not) or deposits, site and remaining quotas; the title shows "
+            "the step's team reward, the return so far and success. `--policy expert` needs no run (give --task)."
+        ),
+    )
+    parser.add_argument("run", nargs="?", default=None, help="run folder (omit with --policy expert and --task)")
+    parser.add_argument("--policy", default="learned", help="'learned' (the run's policy, default) or 'expert'")
+    parser.add_argument("--task", default=None, help="task for --policy expert without a run")
+    parser.add_argument("--teams", default="test", help="team set: 'train', 'test' (default) or a team file")
+    parser.add_argument("--team", default=None,
+                        help="which team: an index into the team table, or inline capabilities "
+                             "'c1,c2;c1,c2;…' (one robot per ';'); default: one drawn with --seed")
+    parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    parser.add_argument("--run-seed", type=int, default=0, help="which training seed's policy (default 0)")
+    parser.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    parser.add_argument("--out", default="rollout.gif", help="output GIF (default rollout.gif)")
+    parser.set_defaults(handler=run_render)
+    return parser
+
+
+def _render_team(env, teamset, team_arg, key):
+    import jax
+    import numpy as np
+
+    from cashmarl.evaluation.render import parse_team
+
+    if team_arg is None:
+        return np.asarray(teamset.sample(jax.random.fold_in(key, 1)))
+    text = str(team_arg).strip()
+    if text.isdigit():
+        if teamset.teams is None:
+            raise ValueError(f"--team {text}: this team set is a pool of robots, not a table; give the team inline")
+        index = int(text)
+        if index >= teamset.teams.shape[0]:
+            raise ValueError(f"--team {index} is out of range; the team table has {teamset.teams.shape[0]} teams")
+        return np.asarray(teamset.teams[index])
+    return parse_team(text, env)
+
+
+def run_render(args) -> int:
+    import jax
+
+    import cashmarl
+    from cashmarl.evaluation import render
+
+    try:
+        out = _check_output_file(args.out, ".gif")
+        if args.policy not in ("learned", "expert"):
+            raise ValueError(f"--policy {args.policy!r} is not allowed; choose 'learned' or 'expert'")
+        key = jax.random.PRNGKey(args.seed)
+        if args.run is None:
+            if args.policy != "expert":
+                raise ValueError("give a run folder, or --policy expert with --task")
+            if args.task is None:
+                raise ValueError("--policy expert without a run needs --task (firefighting or mining)")
+            env = cashmarl.make(args.task, teams=args.teams)
+            teamset = env.teams
+            label = f"{env.name} — expert"
+        else:
+            from cashmarl.evaluation.evaluate import load_policy
+
+            policy = load_policy(args.run, seed=args.run_seed, teams=args.teams)
+            env, teamset = policy.env, policy.env.teams
+            c = policy.config
+            label = f"{c.algo} {c.network.architecture} — {env.name}"
+        team = _render_team(env, teamset, args.team, key)
+        if team.shape[0] != env.num_agents and args.run is None:
+            env = cashmarl.make(env.name, teams=teamset.fixed(team))  # the expert plays any team size
+        if args.policy == "expert":
+            act, carry = render.expert_actor(env), None
+            if args.run is not None:
+                label = f"{env.name} — expert"
+        else:
+            act, carry = policy.act, policy.initial_carry()
+        path = render.render_gif(env, act, carry, team, out, key=key, fps=args.fps, label=label)
+        print(f"wrote {path} ({env.max_steps + 1} frames)")
+    except ValueError as error:
+        return _fail("render", error)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# cashmarl reproduce
+
+
+def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
+    from cashmarl.experiments import grids
+
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="run a paper experiment end to end (train, evaluate, tables, curves)",
+        description=(
+            "Train the experiment's grid (algorithms x tasks x architectures x seeds) into DIR/runs/, evaluate every "
+            "run on training (ID) and test (OOD) teams, and write DIR/<experiment>.md/.csv (mean ± std over seeds "
+            "+ 95%% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
+            f"reused, partial ones resumed. Experiments: {', '.join(grids.EXPERIMENTS)}. Budgets: "
+            f"{', '.join(grids.BUDGETS)} (see docs/experiments.md)."
+        ),
+    )
+    parser.add_argument("experiment", help=f"one of {', '.join(grids.EXPERIMENTS)}")
+    parser.add_argument("--budget", default="smoke", help=f"{' | '.join(grids.BUDGETS)} (default smoke)")
+    parser.add_argument("--out", required=True, help="output folder (created; reused to resume)")
+    parser.add_argument("--algos", default=None, help="comma-separated subset of the experiment's algorithms")
+    parser.add_argument("--tasks", default=None, help="comma-separated subset of its tasks")
+    parser.add_argument("--architectures", default=None, help="comma-separated subset of its architectures")
+    parser.add_argument("--seeds", type=_positive_int, default=None, help="seeds per configuration (default: budget's)")
+    parser.set_defaults(handler=run_reproduce)
+    return parser
+
+
+def run_reproduce(args) -> int:
+    from cashmarl.experiments.reproduce import reproduce
+
+    try:
+        result = reproduce(args.experiment, args.budget, args.out, algorithms=_list(args.algos),
+                           tasks=_list(args.tasks), variants=_list(args.architectures), seeds=args.seeds)
+    except ValueError as error:
+        return _fail("reproduce", error)
+    for path in result.files:
+        print(path)
+    return 0
+
+
+def add_parsers(subparsers) -> None:
+    """Adds ``eval``, ``render`` and ``reproduce`` to a ``parser.add_subparsers()`` object."""
+    add_eval_parser(subparsers)
+    add_render_parser(subparsers)
+    add_reproduce_parser(subparsers)

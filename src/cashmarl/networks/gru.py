@@ -1,0 +1,151 @@
+"""The one GRU of cashmarl, and the one scan over time that every recurrent network uses.
+
+Parameters have exactly the layout, shapes and initialisers of ``flax.linen.GRUCell`` (input kernels ``ir``,
+``iz``, ``in`` with bias, lecun-normal; recurrent kernels ``hr``, ``hz`` without bias and ``hn`` with bias,
+orthogonal), so parameter counts equal the reference's (``6H^2 + 4H`` for input width H) and a flax ``GRUCell``
+can run on our parameters. The computation is fused for speed: the three input projections are one matmul
+(``[..., I] @ [I, 3H]``) that :func:`scan_gru` callers run for all time steps at once *before* the scan, and the
+three recurrent projections are one matmul per step inside it.
+
+Reset semantics follow the reference ``ScannedRNN`` (policies_and_algorithms.md §1): when ``reset_t`` is set the
+carry is zeroed *before* step t runs.
+
+References:
+  Cho et al., "Learning Phrase Representations using RNN Encoder-Decoder", 2014 (the GRU).
+"""
+
+from __future__ import annotations
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+_INPUT_GATES = ("ir", "iz", "in")
+_RECURRENT_GATES = ("hr", "hz", "hn")
+
+
+def _affine_init(kernel_init, in_features: int, features: int, use_bias: bool):
+    """An initialiser for a ``{"kernel", "bias"?}`` dict, the parameter tree of one flax ``Dense``."""
+
+    def init(key):
+        params = {"kernel": kernel_init(key, (in_features, features), jnp.float32)}
+        if use_bias:
+            params["bias"] = jnp.zeros((features,), jnp.float32)
+        return params
+
+    return init
+
+
+class GRU(nn.Module):
+    """A GRU cell with flax ``GRUCell``'s parameters, computed with fused gate matmuls.
+
+    Attributes:
+      features: hidden width H (the carry is ``[..., H]``).
+      input_features: width I of the input vector.
+    """
+
+    features: int
+    input_features: int
+
+    def setup(self):
+        hidden, width = self.features, self.input_features
+        lecun, orthogonal = nn.initializers.lecun_normal(), nn.initializers.orthogonal()
+        self.input_params = {
+            name: self.param(name, _affine_init(lecun, width, hidden, use_bias=True)) for name in _INPUT_GATES
+        }
+        # Only hn has a recurrent bias: r multiplies (W_hn h + b_hn), so b_hn cannot merge with b_in.
+        self.recurrent_params = {
+            name: self.param(name, _affine_init(orthogonal, hidden, hidden, use_bias=(name == "hn")))
+            for name in _RECURRENT_GATES
+        }
+
+    def input_gates(self, inputs: jnp.ndarray) -> jnp.ndarray:
+        """``[..., I] -> [..., 3H]``: the r, z, n input projections (with their biases) in one matmul."""
+        if inputs.shape[-1] != self.input_features:
+            raise ValueError(
+                f"GRU input has width {inputs.shape[-1]}; this GRU was built for input_features={self.input_features}"
+            )
+        kernel = jnp.concatenate([self.input_params[g]["kernel"] for g in _INPUT_GATES], axis=-1)
+        bias = jnp.concatenate([self.input_params[g]["bias"] for g in _INPUT_GATES], axis=-1)
+        return inputs @ kernel + bias
+
+    def recurrent_weights(self) -> tuple[jnp.ndarray, jnp.ndarray]:
+        """The fused recurrent kernel ``[H, 3H]`` (hr, hz, hn) and the hn bias ``[H]``, for :func:`gru_recurrence`."""
+        kernel = jnp.concatenate([self.recurrent_params[g]["kernel"] for g in _RECURRENT_GATES], axis=-1)
+        return kernel, self.recurrent_params["hn"]["bias"]
+
+    def __call__(self, carry: jnp.ndarray, inputs: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+        """One GRU step, ``(carry [..., H], inputs [..., I]) -> (new_carry, new_carry)`` like ``GRUCell``."""
+        kernel, bias = self.recurrent_weights()
+        new_carry = gru_recurrence(kernel, bias, carry, self.input_gates(inputs))
+        return new_carry, new_carry
+
+
+def gru_recurrence(
+    recurrent_kernel: jnp.ndarray, recurrent_bias: jnp.ndarray, carry: jnp.ndarray, input_gates: jnp.ndarray
+) -> jnp.ndarray:
+    """One GRU update from precomputed input gates.
+
+    Args:
+      recurrent_kernel: ``[H, 3H]`` shared, or ``[N, H, 3H]`` one per robot (INDV); a per-robot kernel applies to
+        the robot axis ``-2`` of ``carry``.
+      recurrent_bias: ``[H]`` or ``[N, H]``, the bias of the hn projection.
+      carry: ``[..., H]`` (``[..., N, H]`` for per-robot kernels).
+      input_gates: ``[..., 3H]``, from :meth:`GRU.input_gates`.
+
+    Returns:
+      the new carry, ``[..., H]``.
+    """
+    hidden = carry.shape[-1]
+    if recurrent_kernel.ndim == 2:
+        recurrent = carry @ recurrent_kernel
+    else:
+        recurrent = jnp.einsum("...nh,nhg->...ng", carry, recurrent_kernel)
+    input_r, input_z, input_n = jnp.split(input_gates, 3, axis=-1)
+    recurrent_r, recurrent_z, recurrent_n = (
+        recurrent[..., :hidden],
+        recurrent[..., hidden : 2 * hidden],
+        recurrent[..., 2 * hidden :] + recurrent_bias,
+    )
+    reset_gate = jax.nn.sigmoid(input_r + recurrent_r)
+    update_gate = jax.nn.sigmoid(input_z + recurrent_z)
+    candidate = jnp.tanh(input_n + reset_gate * recurrent_n)
+    return (1.0 - update_gate) * candidate + update_gate * carry
+
+
+def reset_carry(carry: jnp.ndarray, resets: jnp.ndarray) -> jnp.ndarray:
+    """Zeros the carry where ``resets`` is set; ``resets`` has the carry's leading axes (``[B]`` for ``[B, N, H]``)."""
+    if resets.shape != carry.shape[: resets.ndim]:
+        raise ValueError(
+            f"resets have shape {resets.shape}; expected the leading axes {carry.shape[: resets.ndim]} of the carry "
+            f"{carry.shape}"
+        )
+    mask = jnp.reshape(resets.astype(bool), resets.shape + (1,) * (carry.ndim - resets.ndim))
+    return jnp.where(mask, jnp.zeros_like(carry), carry)
+
+
+def scan_gru(
+    recurrent_kernel: jnp.ndarray,
+    recurrent_bias: jnp.ndarray,
+    carry: jnp.ndarray,
+    input_gates: jnp.ndarray,
+    resets: jnp.ndarray,
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Runs the GRU over time with ``lax.scan``; only the recurrent matmul is inside the loop.
+
+    Args:
+      recurrent_kernel, recurrent_bias: from :meth:`GRU.recurrent_weights` (see :func:`gru_recurrence`).
+      carry: ``[..., H]`` the carry before the first step.
+      input_gates: ``[T, ..., 3H]`` input projections of every step.
+      resets: ``[T, ...]`` (leading axes of the carry); the carry is zeroed before step t where ``resets[t]``.
+
+    Returns:
+      ``(final_carry [..., H], carries [T, ..., H])`` where ``carries[t]`` is the carry after step t.
+    """
+
+    def step(previous, step_inputs):
+        gates, reset = step_inputs
+        new = gru_recurrence(recurrent_kernel, recurrent_bias, reset_carry(previous, reset), gates)
+        return new, new
+
+    return jax.lax.scan(step, carry, (input_gates, resets))

@@ -1,0 +1,174 @@
+"""Hand-coded expert policies (the DAgger teachers), pure JAX functions of the true env state.
+
+Both experts re-plan every step and steer each robot with the reference's bang-bang rule
+(:func:`cashmarl.tasks.mpe.greedy_direction_actions`). They read the true state, capabilities included, even
+when the student is capability-unaware (known_bugs 46).
+
+References:
+  mpe_tasks.md §5 (the reference experts, ``baselines/imitation_learning/dagger.py``); known_bugs 44-46.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cashmarl.tasks import mpe
+from cashmarl.tasks.firefighting import WATER_CAPACITY
+from cashmarl.tasks.mining import LANDMARK_POS, SITE
+
+_MAX_ASSIGNMENTS = 1 << 20
+ASSIGNMENTS = ("all", "reference")
+
+
+def set_partitions(items: list, num_blocks: int) -> list[list[list]]:
+    """Every partition of ``items`` into exactly ``num_blocks`` non-empty blocks, in ``more_itertools``'s order.
+
+    The order matters: the reference expert breaks score ties by the first partition. Recursion: the first item
+    either forms a block of its own (partitions of the rest into ``num_blocks - 1``) or joins each block of a
+    partition of the rest into ``num_blocks``, first block first.
+    """
+    if num_blocks == 1:
+        return [[list(items)]]
+    if len(items) == num_blocks:
+        return [[[item] for item in items]]
+    if len(items) < num_blocks:
+        return []
+    first, rest = items[0], items[1:]
+    partitions = [[[first], *p] for p in set_partitions(rest, num_blocks - 1)]
+    for p in set_partitions(rest, num_blocks):
+        for i in range(len(p)):
+            partitions.append(p[:i] + [[first] + p[i]] + p[i + 1:])
+    return partitions
+
+
+@functools.lru_cache(maxsize=None)
+def fire_assignments(num_agents: int, num_fires: int, assignment: str = "all") -> np.ndarray:
+    """``[A, N]`` int32 candidate robot→fire assignments, in tie-breaking order.
+
+    ``"reference"``: the reference's candidates — every set partition into ``L`` blocks with block ``g`` sent to
+    fire ``g`` (3 of the 6 assignments for N=3, L=2; known_bugs 44). ``"all"``: those first (so wherever a
+    reference candidate is optimal both experts act identically), then every other of the ``L^N`` assignments in
+    lexicographic order.
+    """
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"assignment must be one of {ASSIGNMENTS}, got {assignment!r}")
+    count = num_fires ** num_agents
+    if count > _MAX_ASSIGNMENTS:
+        raise ValueError(
+            f"{num_fires}^{num_agents} = {count} robot→fire assignments is too many (limit {_MAX_ASSIGNMENTS})"
+        )
+    rows = []
+    for partition in set_partitions(list(range(num_agents)), num_fires):
+        row = [0] * num_agents
+        for fire, block in enumerate(partition):
+            for agent in block:
+                row[agent] = fire
+        rows.append(tuple(row))
+    if assignment == "all":
+        listed = set(rows)
+        rows += [r for r in itertools.product(range(num_fires), repeat=num_agents) if r not in listed]
+    return np.array(rows, np.int32).reshape(-1, num_agents)
+
+
+def firefighting_expert(assignment: str = "all"):
+    """The Firefighting expert: pick the robot→fire assignment that best covers every fire, go to its fire.
+
+    ``score = sum_g min(0, S_g - R_g)`` with ``S_g`` the water capacity sent to fire ``g`` (>= threshold as in the
+    reward); the first best candidate wins. Like the reference it ignores distance and speed.
+
+    Args:
+      assignment: ``"all"`` (every assignment; default) or ``"reference"`` (set partitions only).
+
+    Returns:
+      ``policy(key, state) -> {agent_i: int32 action}``, jit- and vmap-able.
+    """
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"assignment must be one of {ASSIGNMENTS}, got {assignment!r}")
+
+    def policy(key, state):
+        del key  # deterministic
+        num_agents, num_fires = state.agent_pos.shape[0], state.fire_pos.shape[0]
+        table = fire_assignments(num_agents, num_fires, assignment)
+        sends = jnp.asarray(np.eye(num_fires, dtype=np.float32)[table])  # [A, N, L]
+        strength = jnp.einsum("anl,n->al", sends, state.capabilities[:, WATER_CAPACITY])
+        score = jnp.sum(jnp.where(strength >= state.fire_radius, 0.0, strength - state.fire_radius), axis=-1)
+        chosen = jnp.asarray(table)[jnp.argmax(score)]
+        actions = mpe.greedy_direction_actions(state.agent_pos, state.fire_pos[chosen])
+        return {f"agent_{i}": actions[i] for i in range(num_agents)}
+
+    return policy
+
+
+def mining_expert():
+    """The Mining expert: split the team between materials to best cover the remaining quotas, then shuttle.
+
+    Every split ``b in {0,1}^N`` (1 = lumber) scores ``min(sum_{b=1} lumber_cap, -quota_lumber) + min(sum_{b=0}
+    concrete_cap, -quota_concrete)`` over all robots, loaded ones included; lowest index wins ties (all concrete
+    once both quotas are met). An empty robot heads for its material's deposit, a loaded one for the site; the
+    target point is half-way from the origin to the landmark (the reference's quirk; known_bugs 45).
+
+    Returns:
+      ``policy(key, state) -> {agent_i: int32 action}``, jit- and vmap-able.
+    """
+
+    def policy(key, state):
+        del key  # deterministic
+        num_agents = state.agent_pos.shape[0]
+        if num_agents > 20:
+            raise ValueError(f"the Mining expert enumerates 2^N splits; N={num_agents} is too many (limit 20)")
+        splits = jnp.asarray(_material_splits(num_agents))  # [2^N, N], 1 = lumber
+        lumber = splits @ state.capabilities[:, 1]
+        concrete = (1.0 - splits) @ state.capabilities[:, 0]
+        score = jnp.minimum(lumber, -state.quota[1]) + jnp.minimum(concrete, -state.quota[0])
+        material = splits[jnp.argmax(score)].astype(jnp.int32)
+        empty_handed = jnp.all(state.payload == 0, axis=-1)
+        landmark = jnp.where(empty_handed, material, SITE)
+        target = 0.5 * jnp.asarray(LANDMARK_POS)[landmark]
+        actions = mpe.greedy_direction_actions(state.agent_pos, target)
+        return {f"agent_{i}": actions[i] for i in range(num_agents)}
+
+    return policy
+
+
+@functools.lru_cache(maxsize=None)
+def _material_splits(num_agents: int) -> np.ndarray:
+    codes = np.arange(2 ** num_agents)[:, None]
+    return ((codes >> np.arange(num_agents)[None, :]) & 1).astype(np.float32)
+
+
+def rollout_success(env, policy, key, num_episodes: int, teams=None):
+    """Mean terminal ``info`` over ``num_episodes`` full episodes of ``policy`` (a check/benchmark helper).
+
+    Args:
+      env: a cashmarl task; policy: ``policy(key, state) -> {agent: action}``; teams: optional ``[E, N, m]``
+        explicit teams (one per episode) instead of ``env.reset``'s draw.
+
+    Returns:
+      ``(metrics, team_return)``: dict of per-episode terminal-info means, mean summed team return.
+    """
+    key_reset, key_run = jax.random.split(key)
+    reset_keys = jax.random.split(key_reset, num_episodes)
+    if teams is None:
+        _, states = jax.vmap(env.reset)(reset_keys)
+    else:
+        _, states = jax.vmap(env.reset_to_team)(reset_keys, teams)
+
+    def one_step(carry, step_key):
+        states, team_return = carry
+        keys = jax.random.split(step_key, num_episodes)
+        actions = jax.vmap(policy)(keys, states)
+        _, next_states, rewards, _, info = jax.vmap(env.step_env)(keys, states, actions)
+        team_return = team_return + sum(rewards[a] for a in env.agents)
+        return (next_states, team_return), info
+
+    steps = env.max_steps + (1 if env.reference_episode_end else 0)
+    (_, team_return), infos = jax.lax.scan(
+        one_step, (states, jnp.zeros((num_episodes,))), jax.random.split(key_run, steps)
+    )
+    terminal = {k: jnp.mean(v[-1].astype(jnp.float32)) for k, v in infos.items()}
+    return terminal, jnp.mean(team_return)

@@ -1,0 +1,207 @@
+"""The one episode rollout and greedy evaluation of cashmarl, shared by every algorithm and ``cashmarl eval``.
+
+Everything is ``lax.scan`` over the episode's steps and ``vmap`` over episodes, so a whole evaluation is one jit-able
+function (and vmaps over seeds). The task metrics come from the env's ``info`` (the tasks own their definitions):
+``success``, ``fires_extinguished`` (Firefighting), ``makespan`` (Mining) are read at the episode's last step; the
+team return is the sum of every robot's reward over the episode (known_bugs.md #38: no N-scaling).
+
+A *policy* here is a :class:`Policy`: ``init_carry(batch_shape)`` and
+``act(params, carry, inputs, resets, key) -> (carry, actions [B, N])``, where ``inputs`` is the env's
+:class:`~cashmarl.tasks.base.PolicyInputs` batched ``[B, N, ...]`` and ``resets [B]`` marks episode starts (the
+carry is zeroed before the step, as in the networks' ``step``).
+
+References:
+  policies_and_algorithms.md §13.1 (greedy test rollouts: 32 episodes × 50 steps; team return, success, fraction of
+  fires, makespan).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from cashmarl.tasks.base import PolicyInputs
+
+
+class Policy(NamedTuple):
+    """How to act: a recurrent policy as two pure functions (see the module docstring)."""
+
+    init_carry: Callable[[tuple[int, ...]], Any]
+    act: Callable[[Any, Any, PolicyInputs, jax.Array, jax.Array], tuple[Any, jax.Array]]
+
+
+def greedy_policy(network) -> Policy:
+    """Greedy (argmax) acting with an agent network from ``cashmarl.networks``: argmax Q for a ``"q"`` head, the
+    mode of the action distribution for a ``"logits"`` head."""
+
+    def act(params, carry, inputs, resets, key):
+        del key
+        carry, out = network.step(params, carry, inputs, resets)
+        return carry, jnp.argmax(out, axis=-1).astype(jnp.int32)
+
+    return Policy(init_carry=network.initial_carry, act=act)
+
+
+@struct.dataclass
+class Episodes:
+    """A batch of whole episodes, time-major: ``[T, E, ...]``.
+
+    Attributes:
+      inputs: the policy inputs the robots acted on at each step (``[T, E, N, ...]`` per field).
+      actions: ``[T, E, N]`` int32 actions taken.
+      team_rewards: ``[T, E]`` reward summed over robots.
+      dones: ``[T, E]`` true on the episode's last transition.
+      final_info: the env's ``info`` at the last step, per episode ``[E]`` (task metrics of the episode).
+    """
+
+    inputs: PolicyInputs
+    actions: jax.Array
+    team_rewards: jax.Array
+    dones: jax.Array
+    final_info: dict
+
+
+def _broadcast_teams(teams, episodes: int, num_agents: int, num_capabilities: int):
+    teams = jnp.asarray(teams, jnp.float32)
+    if teams.ndim == 2:
+        teams = jnp.broadcast_to(teams, (episodes, *teams.shape))
+    chex.assert_shape(teams, (episodes, num_agents, num_capabilities))
+    return teams
+
+
+def rollout_episodes(
+    env, policy: Policy, params, key, episodes: int, teams=None, keep_inputs: bool = True
+) -> Episodes:
+    """Plays ``episodes`` full episodes (``env.max_steps`` steps each) in parallel with ``policy``.
+
+    Args:
+      env: a :class:`~cashmarl.tasks.base.CapabilityEnv`.
+      policy: how to act (greedy or exploring; an exploring ``act`` uses its ``key``).
+      params: the policy's parameters.
+      key: PRNG key for resets, the env and the policy.
+      episodes: number of parallel episodes ``E``.
+      teams: None to draw every episode's team from ``env.teams``; else ``[N, m]`` (the same team for all episodes)
+        or ``[E, N, m]`` explicit teams.
+      keep_inputs: also return every step's policy inputs (needed for replay; evaluation passes False).
+
+    Returns:
+      :class:`Episodes`, ``inputs`` left None when ``keep_inputs`` is False.
+    """
+    key_reset, key_steps = jax.random.split(key)
+    reset_keys = jax.random.split(key_reset, episodes)
+    if teams is None:
+        _, state = jax.vmap(env.reset)(reset_keys)
+    else:
+        teams = _broadcast_teams(teams, episodes, env.num_agents, env.num_capabilities)
+        _, state = jax.vmap(env.reset_to_team)(reset_keys, teams)
+    carry = policy.init_carry((episodes,))
+
+    def one_step(loop, step_key):
+        state, carry, first = loop
+        key_act, key_env = jax.random.split(step_key)
+        inputs = jax.vmap(env.policy_inputs)(state)
+        resets = jnp.full((episodes,), first)
+        carry, actions = policy.act(params, carry, inputs, resets, key_act)
+        chex.assert_shape(actions, (episodes, env.num_agents))
+        action_dict = {agent: actions[:, i] for i, agent in enumerate(env.agents)}
+        # step_env: an episode is exactly max_steps long and ends here, so the auto-reset of `step` is wasted work.
+        _, state, rewards, dones, info = jax.vmap(env.step_env)(
+            jax.random.split(key_env, episodes), state, action_dict
+        )
+        team_rewards = sum(rewards[agent] for agent in env.agents)
+        out = (inputs if keep_inputs else None, actions, team_rewards, dones["__all__"], info)
+        return (state, carry, jnp.array(False)), out
+
+    _, (inputs, actions, team_rewards, dones, infos) = jax.lax.scan(
+        one_step, (state, carry, jnp.array(True)), jax.random.split(key_steps, env.max_steps)
+    )
+    final_info = jax.tree.map(lambda x: x[-1], infos)
+    return Episodes(inputs=inputs, actions=actions, team_rewards=team_rewards, dones=dones, final_info=final_info)
+
+
+def episode_metrics(episodes: Episodes) -> dict[str, jax.Array]:
+    """Per-episode metrics ``[E]``: ``team_return`` plus every key of the final ``info`` (as float32)."""
+    metrics = {"team_return": episodes.team_rewards.sum(axis=0)}
+    for name, value in episodes.final_info.items():
+        metrics[name] = jnp.asarray(value, jnp.float32)
+    return metrics
+
+
+def evaluate(env, policy: Policy, params, key, teams=None, episodes: int = 32) -> dict[str, jax.Array]:
+    """Greedy evaluation: means over ``episodes`` episodes of ``team_return``, ``success`` and the task metrics.
+
+    ``teams`` as in :func:`rollout_episodes` (None: the env's own team distribution, e.g. the test teams of an env
+    made with ``teams="test"``). jit- and vmap-able (vmap over ``params``/``key`` for seeds).
+    """
+    rolled = rollout_episodes(env, policy, params, key, episodes, teams=teams, keep_inputs=False)
+    return {name: value.mean() for name, value in episode_metrics(rolled).items()}
+
+
+def make_id_ood_evaluator(train_env, test_env, policy: Policy, episodes: int) -> Callable:
+    """``evaluate(params, key, train_team=None) -> {"eval_id/<metric>": …, "eval_ood/<metric>": …}``.
+
+    In-distribution (ID) = the training teams (or the seed's fixed ``train_team [N, m]``), out-of-distribution (OOD)
+    = the test teams, from the same trained parameters (known_bugs.md #54: the reference needed separate runs).
+    ``train_env`` and ``test_env`` must be the same task with the same options except their team sets (as made by
+    :func:`make_task_envs`): both halves then run as **one** batch of ``2 × episodes`` episodes on ``train_env``
+    with explicit teams — one rollout to compile instead of two.
+    """
+    if (train_env.num_agents, train_env.num_capabilities) != (test_env.num_agents, test_env.num_capabilities):
+        raise ValueError(
+            f"train and test envs differ in team shape: {train_env.num_agents}x{train_env.num_capabilities} vs "
+            f"{test_env.num_agents}x{test_env.num_capabilities}"
+        )
+
+    def evaluate_id_ood(params, key, train_team=None):
+        key_id, key_ood, key_rollout = jax.random.split(key, 3)
+        if train_team is None:
+            id_teams = jax.vmap(train_env.teams.sample)(jax.random.split(key_id, episodes))
+        else:
+            id_teams = _broadcast_teams(train_team, episodes, train_env.num_agents, train_env.num_capabilities)
+        ood_teams = jax.vmap(test_env.teams.sample)(jax.random.split(key_ood, episodes))
+        teams = jnp.concatenate([id_teams, ood_teams], axis=0)
+        rolled = rollout_episodes(train_env, policy, params, key_rollout, 2 * episodes, teams=teams,
+                                  keep_inputs=False)
+        metrics = episode_metrics(rolled)
+        out = {}
+        for name, value in metrics.items():
+            out[f"eval_id/{name}"] = value[:episodes].mean()
+            out[f"eval_ood/{name}"] = value[episodes:].mean()
+        return out
+
+    return evaluate_id_ood
+
+
+def global_state_from_inputs(inputs: PolicyInputs) -> jax.Array:
+    """The mixer/critic state ``[..., S]`` from policy inputs ``[..., N, ...]``: the same concatenation as
+    ``env.global_state`` (over agents of observation, capabilities, teammate capabilities), so replay buffers need
+    not store it twice."""
+    lead = inputs.observation.shape[:-2]
+    num_agents = inputs.observation.shape[-2]
+    per_agent = jnp.concatenate(
+        [
+            inputs.observation,
+            inputs.capabilities,
+            inputs.teammate_capabilities.reshape(*lead, num_agents, -1),
+        ],
+        axis=-1,
+    )
+    return per_agent.reshape(*lead, -1)
+
+
+def make_task_envs(task_config, **options):
+    """The (training-team env, test-team env) pair of a :class:`~cashmarl.training.config.TaskConfig`."""
+    import cashmarl
+
+    kwargs = dict(options)
+    if task_config.num_agents is not None:
+        kwargs["num_agents"] = task_config.num_agents
+    if task_config.neighbours is not None:
+        kwargs["neighbours"] = task_config.neighbours
+    train_env = cashmarl.make(task_config.name, teams=task_config.train_teams, **kwargs)
+    test_env = cashmarl.make(task_config.name, teams=task_config.test_teams, **kwargs)
+    return train_env, test_env

@@ -1,0 +1,90 @@
+"""The run folder ``runs/<name>/`` and its layout.
+
+```
+runs/<name>/
+  config.yaml        resolved config (every field, after presets and overrides)
+  metrics.csv        one row per (chunk end, seed): training metrics and, where evaluated, eval/id_* and eval/ood_*
+  tensorboard/       TensorBoard event files (seed means)
+  checkpoints/<u>/   orbax checkpoints named by the update counter u (newest `run.keep_checkpoints` kept)
+  final_eval.json    final greedy evaluation, per seed and mean ± std over seeds
+```
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from cashmarl.training import config as config_lib
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """Paths inside one run folder."""
+
+    root: Path
+
+    @property
+    def config_path(self) -> Path:
+        return self.root / "config.yaml"
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.root / "metrics.csv"
+
+    @property
+    def tensorboard_dir(self) -> Path:
+        return self.root / "tensorboard"
+
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.root / "checkpoints"
+
+    @property
+    def final_eval_path(self) -> Path:
+        return self.root / "final_eval.json"
+
+
+def create(root: str | os.PathLike, config: config_lib.TrainConfig, overwrite: bool = False) -> RunDir:
+    """Creates a fresh run folder and writes its ``config.yaml``.
+
+    Raises:
+      ValueError: the folder already holds a run (resume it with ``--resume``, or pass ``overwrite``).
+    """
+    run = RunDir(Path(root))
+    if run.config_path.exists() and not overwrite:
+        raise ValueError(f"{run.root} already holds a run; resume it with --resume {run.root} or choose another folder")
+    run.root.mkdir(parents=True, exist_ok=True)
+    if overwrite:
+        for stale in (run.metrics_path, run.final_eval_path):
+            stale.unlink(missing_ok=True)
+        if run.checkpoint_dir.exists():
+            import shutil
+
+            shutil.rmtree(run.checkpoint_dir)
+        if run.tensorboard_dir.exists():
+            import shutil
+
+            shutil.rmtree(run.tensorboard_dir)
+    write_text_atomic(run.config_path, config_lib.dump_yaml(config))
+    return run
+
+
+def open_existing(root: str | os.PathLike) -> tuple[RunDir, config_lib.TrainConfig]:
+    """Opens a run folder to resume it: returns its paths and its validated config."""
+    run = RunDir(Path(root))
+    if not run.config_path.exists():
+        raise ValueError(f"{run.root} is not a run folder (no config.yaml)")
+    return run, config_lib.load_yaml(str(run.config_path))
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Writes ``text`` to ``path`` via a temporary file and an atomic rename (a kill never leaves half a file)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)

@@ -1,0 +1,231 @@
+"""The training engine on a toy algorithm (no env, tiny programs): determinism, resume equivalence after a stop or a
+SIGKILL, seed grouping, checkpoint errors, 2-device sharding, make_train."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cashmarl.training import config as C
+from cashmarl.training import engine
+from cashmarl.training.checkpoint import CheckpointError
+from cashmarl.training.logging import read_metrics
+
+
+@dataclass(frozen=True)
+class ToyConfig:
+    """A noisy quadratic: enough state (params, optimiser-like momentum, RNG, counter) to test the engine."""
+
+    lr: float = 0.1
+    """Step size."""
+    noise: float = 0.1
+    """Gradient noise scale."""
+
+
+class ToyAlgorithm:
+    env_steps_per_update = 10
+
+    def __init__(self, config):
+        self.config = config
+        self.lr = config.algorithm.lr
+        self.noise = config.algorithm.noise
+
+    def init(self, key, seed):
+        key_w, key_run = jax.random.split(key)
+        return {"w": jax.random.normal(key_w, (3,)), "momentum": jnp.zeros(3), "rng": key_run,
+                "update": jnp.zeros((), jnp.int32)}
+
+    def update(self, state):
+        rng, key = jax.random.split(state["rng"])
+        grad = state["w"] - 1.0 + self.noise * jax.random.normal(key, (3,))
+        momentum = 0.9 * state["momentum"] + grad
+        w = state["w"] - self.lr * momentum
+        new = {"w": w, "momentum": momentum, "rng": rng, "update": state["update"] + 1}
+        return new, {"loss": jnp.sum((w - 1.0) ** 2), "grad": grad.mean()}
+
+    def evaluate(self, state, key):
+        noise = 0.01 * jax.random.normal(key)
+        return {"eval_id/success": jnp.exp(-jnp.sum((state["w"] - 1.0) ** 2)) + noise,
+                "eval_ood/success": jnp.exp(-jnp.sum((state["w"] - 0.5) ** 2)) + noise}
+
+    def policy(self):
+        return (lambda state: state["w"]), None
+
+
+C.register_algorithm(C.AlgorithmEntry(name="toy", config_cls=ToyConfig, build=ToyAlgorithm))
+
+
+def toy_config(**run):
+    defaults = dict(total_timesteps=400, eval_interval=100, chunk_updates=5, checkpoint_interval=100, num_seeds=2,
+                    progress=False, tensorboard=False)
+    return C.from_dict({"algo": "toy", "run": {**defaults, **run}})
+
+
+@pytest.fixture(scope="module")
+def toy():
+    config = toy_config()
+    algorithm = ToyAlgorithm(config)
+    return config, algorithm
+
+
+def metric_rows(path):
+    return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in read_metrics(path)]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(toy, tmp_path_factory):
+    config, algorithm = toy
+    run_dir = tmp_path_factory.mktemp("toy") / "full"
+    result = engine.run(algorithm, config, run_dir=run_dir)
+    return result, run_dir
+
+
+def test_run_writes_the_run_folder(uninterrupted):
+    result, run_dir = uninterrupted
+    assert result.updates_done == 40 and not result.stopped_early
+    assert C.load_yaml(str(run_dir / "config.yaml")).algo == "toy"
+    rows = metric_rows(run_dir / "metrics.csv")
+    # one row per seed at update 0 (initial eval) and after each of the 8 chunks
+    assert [int(r["update"]) for r in rows][::2] == [0, 5, 10, 15, 20, 25, 30, 35, 40]
+    evaluated = [int(r["update"]) for r in rows if r["eval_id/success"]]
+    assert sorted(set(evaluated)) == [0, 10, 20, 30, 40]  # every 100 env steps = 10 updates
+    final = json.loads((run_dir / "final_eval.json").read_text())
+    assert final["env_steps"] == 400 and len(final["metrics"]["eval_id/success"]["per_seed"]) == 2
+    # the toy learns: its final loss is small and the ID success matches the last eval row
+    assert float(rows[-1]["train/loss"]) < 0.2 * float(rows[2]["train/loss"])
+    assert final["metrics"]["eval_id/success"]["per_seed"][1] == pytest.approx(float(rows[-1]["eval_id/success"]))
+
+
+def test_same_seed_gives_identical_metrics(toy, uninterrupted, tmp_path):
+    config, algorithm = toy
+    engine.run(algorithm, config, run_dir=tmp_path / "again")
+    assert metric_rows(tmp_path / "again" / "metrics.csv") == metric_rows(uninterrupted[1] / "metrics.csv")
+    other = engine.run(algorithm, toy_config(seed=1), run_dir=None)
+    assert other.final_eval["metrics"]["eval_id/success"]["per_seed"] != \
+        uninterrupted[0].final_eval["metrics"]["eval_id/success"]["per_seed"]
+
+
+def test_resume_after_a_stop_matches_the_uninterrupted_run(toy, uninterrupted, tmp_path):
+    config, algorithm = toy
+    run_dir = tmp_path / "killed"
+    partial = engine.run(algorithm, config, run_dir=run_dir, stop_after_chunks=3)  # checkpoint at 10; rows to 15
+    assert partial.stopped_early and not (run_dir / "final_eval.json").exists()
+    resumed = engine.run(algorithm, config, run_dir=run_dir, resume=True)
+    assert resumed.updates_done == 40
+    assert metric_rows(run_dir / "metrics.csv") == metric_rows(uninterrupted[1] / "metrics.csv")
+    assert json.loads((run_dir / "final_eval.json").read_text())["metrics"] == uninterrupted[0].final_eval["metrics"]
+
+
+def test_seed_results_do_not_depend_on_program_grouping(toy, uninterrupted):
+    _, algorithm = toy
+    grouped = engine.run(algorithm, toy_config(seeds_per_program=1), run_dir=None)
+    np.testing.assert_allclose(
+        grouped.final_eval["metrics"]["eval_id/success"]["per_seed"],
+        uninterrupted[0].final_eval["metrics"]["eval_id/success"]["per_seed"],
+        rtol=1e-6,
+    )
+
+
+def test_checkpoint_errors_are_one_line(toy, tmp_path):
+    config, algorithm = toy
+    run_dir = tmp_path / "run"
+    engine.run(algorithm, config, run_dir=run_dir, stop_after_chunks=2)
+    # a different config on resume
+    changed = toy_config(total_timesteps=800)
+    with pytest.raises(CheckpointError, match="different config.*run.total_timesteps"):
+        engine.run(algorithm, changed, run_dir=run_dir, resume=True)
+    # a damaged checkpoint
+    step_dir = run_dir / "checkpoints" / "10"
+    for path in step_dir.rglob("*"):
+        if path.is_file() and path.stat().st_size > 0 and "meta" not in str(path):
+            path.write_bytes(b"garbage")
+    with pytest.raises(CheckpointError) as error:
+        engine.run(algorithm, config, run_dir=run_dir, resume=True)
+    assert "corrupt" in str(error.value) and "\n" not in str(error.value)
+    # starting a second fresh run in an occupied folder
+    with pytest.raises(ValueError, match="already holds a run"):
+        engine.run(algorithm, config, run_dir=run_dir)
+
+
+def test_make_train_runs_the_whole_loop_in_one_program(toy):
+    config, algorithm = toy
+    out = engine.make_train(config, algorithm)(jax.random.PRNGKey(3))
+    assert out["metrics"]["loss"].shape == (40,) and int(out["train_state"]["update"]) == 40
+
+
+SCRIPT_PRELUDE = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, {tests!r})
+    from test_engine import ToyAlgorithm, toy_config
+    from cashmarl.training import engine
+    """
+)
+
+
+@pytest.mark.timeout(120)
+def test_resume_after_sigkill_matches_the_uninterrupted_run(uninterrupted, tmp_path):
+    """A real ``kill -9`` of a training process (slowed down so the kill lands mid-run), then a resume."""
+    run_dir = tmp_path / "sigkilled"
+    script = SCRIPT_PRELUDE.format(tests=str(Path(__file__).parent)) + textwrap.dedent(
+        f"""
+        import time
+        config = toy_config()
+        algorithm = ToyAlgorithm(config)
+        update = algorithm.update
+        def slow_evaluate(state, key, _evaluate=algorithm.evaluate):
+            return _evaluate(state, key)
+        import cashmarl.training.logging as logging_module
+        original_log = logging_module.MetricsLogger.log
+        def slow_log(self, *args, **kwargs):
+            original_log(self, *args, **kwargs)
+            print("row", flush=True)
+            time.sleep(0.4)
+        logging_module.MetricsLogger.log = slow_log
+        engine.run(algorithm, config, run_dir={str(run_dir)!r}, resume={{resume}})
+        """
+    )
+    process = subprocess.Popen([sys.executable, "-c", script.replace("{resume}", "False")], stdout=subprocess.PIPE,
+                               text=True)
+    rows_seen = 0
+    while rows_seen < 4:  # the initial row and 3 chunks: a checkpoint exists at update 10
+        line = process.stdout.readline()
+        assert line, "training process ended before it could be killed"
+        rows_seen += line.startswith("row")
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (run_dir / "final_eval.json").exists()
+    subprocess.run([sys.executable, "-c", script.replace("{resume}", "True")], check=True, capture_output=True)
+    assert metric_rows(run_dir / "metrics.csv") == metric_rows(uninterrupted[1] / "metrics.csv")
+
+
+@pytest.mark.timeout(120)
+def test_seed_axis_shards_over_two_devices(uninterrupted):
+    script = SCRIPT_PRELUDE.format(tests=str(Path(__file__).parent)) + textwrap.dedent(
+        """
+        import json, jax
+        assert jax.device_count() == 2
+        config = toy_config()
+        result = engine.run(ToyAlgorithm(config), config, run_dir=None)
+        devices = {d.id for leaf in jax.tree.leaves(result.states[0]) for d in leaf.devices()}
+        print(json.dumps({"devices": sorted(devices),
+                          "success": result.final_eval["metrics"]["eval_id/success"]["per_seed"]}))
+        """
+    )
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert report["devices"] == [0, 1]
+    np.testing.assert_allclose(
+        report["success"], uninterrupted[0].final_eval["metrics"]["eval_id/success"]["per_seed"], rtol=1e-5
+    )

@@ -1,0 +1,214 @@
+"""`cashmarl eval` and `cashmarl.load_policy` on a tiny run saved by the engine; bad input writes nothing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+from cashmarl.evaluation import commands, evaluate
+from cashmarl.training import config as config_lib
+from cashmarl.training import engine, rollout
+
+TINY = {
+    "network": {"hidden_dim": 8, "hyper_hidden_dim": 4},
+    "algorithm": {"num_envs": 4, "buffer_size": 16, "batch_size": 4},
+    "run": {"total_timesteps": 400, "num_seeds": 2, "eval_interval": 0, "eval_episodes": 4, "progress": False,
+            "tensorboard": False, "checkpoint_interval": 0},
+}
+EPISODES = 4
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs") / "qmix-tiny"
+    config = config_lib.build_config("qmix", "firefighting", "cash", overrides=TINY)
+    result = engine.train_from_config(config, run_dir=root)
+    return root, result
+
+
+@pytest.fixture(scope="module")
+def trained(saved_run):
+    return evaluate.load_run(saved_run[0])
+
+
+@pytest.fixture(scope="module")
+def test_eval(trained):
+    # The default (module-level) cache of compiled evaluators: later tests with the same run and episode count reuse it.
+    return evaluate.evaluate_trained(trained, "test", episodes=EPISODES, seed=5)
+
+
+def _eval(argv):
+    parser = argparse.ArgumentParser()
+    commands.add_eval_parser(parser.add_subparsers())
+    args = parser.parse_args(["eval", *argv])
+    return args.handler(args)
+
+
+def test_loaded_parameters_are_the_trained_ones(saved_run, trained):
+    _, result = saved_run
+    params_of, _ = trained.algorithm.policy()
+    final = jax.vmap(params_of)(result.states[0])  # one program group holds both seeds
+    assert trained.num_seeds == 2 and trained.update == result.updates_done
+    for got, want in zip(jax.tree.leaves(trained.params), jax.tree.leaves(final)):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    # The two seeds were trained from different keys: their parameters differ.
+    leaf = jax.tree.leaves(trained.params)[0]
+    assert not np.array_equal(np.asarray(leaf[0]), np.asarray(leaf[1]))
+
+
+def test_eval_numbers_equal_the_shared_rollout_per_seed(trained, test_eval):
+    result = test_eval
+    teamset = evaluate.resolve_eval_teams(trained.config, "test")
+    # The paper's 10 test teams, cycled: episode e plays team e mod 10.
+    teams = jnp.asarray(np.asarray(teamset.teams)[np.arange(EPISODES) % 10], jnp.float32)
+    import cashmarl
+
+    env = cashmarl.make("firefighting", teams=teamset)
+    policy = rollout.greedy_policy(trained.network)
+    for seed in range(2):
+        key = jax.random.fold_in(jax.random.PRNGKey(5), seed)
+        expected = rollout.evaluate(env, policy, trained.seed_params(seed), key, teams=teams, episodes=EPISODES)
+        for name in ("team_return", "success", "fires_extinguished"):
+            assert result.per_seed[name][seed] == pytest.approx(float(expected[name]), rel=1e-5, abs=1e-5)
+    assert np.all((0.0 <= result.per_seed["snd"]) & (result.per_seed["snd"] <= 1.0))
+    assert result.snd_matrix.shape == (2, 3, 3)
+    np.testing.assert_allclose(result.snd_matrix, np.swapaxes(result.snd_matrix, 1, 2))
+    # Per-team breakdown: episodes add up, and the seed-mean return is their episode-weighted mean.
+    assert sum(t["episodes_per_seed"] for t in result.per_team) == EPISODES
+    weighted = sum(t["team_return"] * t["episodes_per_seed"] for t in result.per_team) / EPISODES
+    assert weighted == pytest.approx(float(np.mean(result.per_seed["team_return"])), rel=1e-6)
+
+
+def test_train_and_test_share_one_compiled_evaluator(trained, test_eval):
+    before = dict(evaluate._EVALUATORS)
+    train = evaluate.evaluate_trained(trained, "train", episodes=EPISODES)
+    assert evaluate._EVALUATORS == before  # same config and team size: no new program
+    assert train.info["teams"] == "train" and train.info["num_teams"] is None  # the Firefighting pool
+    assert train.per_team == []
+
+
+def test_eval_command_prints_a_table_and_writes_json(saved_run, tmp_path, capsys):
+    out = tmp_path / "result.json"
+    assert _eval([str(saved_run[0]), "--teams", "test", "--episodes", str(EPISODES), "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("team_return", "success", "fires_extinguished", "snd"):
+        assert name in printed
+    data = json.loads(out.read_text())
+    assert data["algo"] == "qmix" and data["architecture"] == "cash" and data["episodes"] == EPISODES
+    for name in ("team_return", "success", "fires_extinguished", "snd"):
+        entry = data["metrics"][name]
+        assert len(entry["per_seed"]) == 2
+        assert entry["mean"] == pytest.approx(np.mean(entry["per_seed"]))
+        assert entry["std"] == pytest.approx(np.std(entry["per_seed"], ddof=1))
+        assert entry["ci_low"] <= entry["mean"] <= entry["ci_high"]
+
+
+def _team_file(path, teams, task="firefighting"):
+    path.write_text(yaml.safe_dump({"task": task, "capabilities": ["water_capacity", "acceleration"],
+                                    "teams": teams}))
+    return path
+
+
+def test_user_team_file_of_the_trained_size(saved_run, tmp_path, capsys):
+    teams = _team_file(tmp_path / "mine.yaml", [[[0.3, 1.0], [0.2, 2.0], [0.1, 3.0]]])
+    out = tmp_path / "mine.json"
+    assert _eval([str(saved_run[0]), "--teams", str(teams), "--episodes", str(EPISODES), "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["num_teams"] == 1 and data["per_team"][0]["robots"] == [[0.3, 1.0], [0.2, 2.0], [0.1, 3.0]]
+
+
+@pytest.mark.parametrize(
+    "make_argv, message",
+    [
+        (lambda run, d: [str(d / "nothing-here")], "does not exist"),
+        (lambda run, d: [str(d)], "not a run folder"),
+        (lambda run, d: [run, "--teams", str(d / "absent.yaml")], "absent.yaml"),
+        (lambda run, d: [run, "--teams", "bogus"], "bogus"),
+        (lambda run, d: [run, "--teams", str(_team_file(d / "bad.yaml", [[[0.3, 1.0], [0.2]]]))], "bad.yaml"),
+        # 4 robots: this run observes all N-1 teammates, so its inputs depend on N.
+        (lambda run, d: [run, "--teams", str(_team_file(d / "four.yaml", [[[0.3, 1.0]] * 4]))], "task.neighbours"),
+        (lambda run, d: [run, "--json", str(d / "missing" / "x.json")], "does not exist"),
+    ],
+)
+def test_bad_input_gives_one_line_and_writes_nothing(saved_run, tmp_path, capsys, make_argv, message):
+    before = sorted(p.name for p in tmp_path.iterdir())
+    out = tmp_path / "never.json"
+    argv = make_argv(str(saved_run[0]), tmp_path)
+    if "--json" not in argv:
+        argv += ["--json", str(out)]
+    assert _eval(argv + ["--episodes", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("cashmarl eval: error:") and message in err, err
+    assert not out.exists()
+    created = sorted(p.name for p in tmp_path.iterdir())
+    assert set(created) - set(before) <= {"bad.yaml", "four.yaml"}  # only the inputs this test wrote
+
+
+def test_load_policy_acts_inside_lax_scan(saved_run):
+    policy = evaluate.load_policy(saved_run[0], seed=1, teams="test")
+    env = policy.env
+
+    @jax.jit
+    def episode(key):
+        _, state = env.reset(key)
+
+        def step(loop, step_key):
+            state, carry = loop
+            key_act, key_env = jax.random.split(step_key)
+            actions, carry = policy.act(key_act, state, carry)
+            _, state, rewards, _, info = env.step(key_env, state, actions)
+            return (state, carry), (jnp.stack([actions[a] for a in env.agents]), info["success"])
+
+        _, out = jax.lax.scan(step, (state, policy.initial_carry()), jax.random.split(key, env.max_steps))
+        return out
+
+    actions, success = episode(jax.random.PRNGKey(0))
+    assert actions.shape == (env.max_steps, 3) and actions.dtype == jnp.int32
+    assert np.all((np.asarray(actions) >= 0) & (np.asarray(actions) < env.num_actions))
+    # Seed 1's greedy actions: argmax of its network's outputs.
+    _, state = env.reset(jax.random.PRNGKey(1))
+    carry = policy.initial_carry()
+    acted, _ = policy.act(None, state, carry)
+    _, q = policy.network.step(policy.params, carry, env.policy_inputs(state), jnp.asarray(False))
+    assert [int(acted[a]) for a in env.agents] == list(np.argmax(np.asarray(q), axis=-1))
+    with pytest.raises(ValueError, match="seed=7"):
+        evaluate.load_policy(saved_run[0], seed=7)
+
+
+def test_render_of_the_trained_run(saved_run, tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "run.gif"
+    parser = argparse.ArgumentParser()
+    commands.add_render_parser(parser.add_subparsers())
+    args = parser.parse_args(["render", str(saved_run[0]), "--team", "0", "--out", str(out)])
+    assert args.handler(args) == 0
+    with Image.open(out) as gif:
+        assert gif.n_frames == 51
+
+
+def test_knn_run_transfers_to_a_larger_team(tmp_path):
+    # A run trained with the 2-nearest-teammate observation keeps its input width for any team of > 2 robots.
+    # Untrained parameters suffice to check the wiring; RNN-IMP's SND is 0 by construction (capabilities zeroed).
+    overrides = dict(TINY, task={"neighbours": 2}, run=dict(TINY["run"], num_seeds=1))
+    config = config_lib.build_config("qmix", "firefighting", "rnn-imp", overrides=overrides)
+    algorithm = engine.build_algorithm(config)
+    network = algorithm.network
+    params = jax.tree.map(lambda leaf: leaf[None], network.init(jax.random.PRNGKey(0)))
+    run = evaluate.TrainedRun(tmp_path, config, algorithm, network, params, None, 0, 0)
+    four = _team_file(tmp_path / "four.yaml", [[[0.3, 1.0], [0.2, 2.0], [0.1, 3.0], [0.25, 1.5]]])
+    result = evaluate.evaluate_trained(run, str(four), episodes=2)
+    assert result.info["team_size"] == 4 and result.info["trained_team_size"] == 3
+    assert result.snd_matrix.shape == (1, 4, 4)
+    assert result.per_seed["snd"][0] == 0.0
+    with pytest.raises(ValueError, match="more than 2 robots"):
+        evaluate.check_team_size(config, 3, 2)
+    indv = config_lib.build_config("qmix", "firefighting", "indv", overrides=TINY)
+    with pytest.raises(ValueError, match="indv"):
+        evaluate.check_team_size(indv, 3, 4)

@@ -1,0 +1,81 @@
+"""Expert policies: enumeration order against the reference's, the steering rule, and success on fixed seeds."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cashmarl
+from cashmarl.tasks import mpe
+from cashmarl.tasks.experts import fire_assignments, rollout_success, set_partitions
+from cashmarl.tasks.firefighting import FirefightingState
+
+
+def stirling2(n, k):
+    """Stirling numbers of the second kind by the textbook recurrence."""
+    if n == k:
+        return 1
+    if k == 0 or k > n:
+        return 0
+    return k * stirling2(n - 1, k) + stirling2(n - 1, k - 1)
+
+
+def test_set_partitions_match_the_reference_order_and_counts():
+    # mpe_tasks.md §5.1: more_itertools.set_partitions(range(3), k=2) order
+    assert set_partitions([0, 1, 2], 2) == [[[0], [1, 2]], [[0, 1], [2]], [[1], [0, 2]]]
+    for n, k in [(4, 2), (5, 3), (6, 2)]:
+        partitions = set_partitions(list(range(n)), k)
+        assert len(partitions) == stirling2(n, k)
+        assert len({tuple(tuple(sorted(b)) for b in p) for p in partitions}) == len(partitions)
+        assert all(sorted(x for b in p for x in b) == list(range(n)) for p in partitions)
+
+
+def test_all_assignments_list_the_reference_ones_first():
+    reference = fire_assignments(3, 2, "reference")
+    everything = fire_assignments(3, 2, "all")
+    np.testing.assert_array_equal(reference, [[0, 1, 1], [0, 0, 1], [1, 0, 1]])
+    np.testing.assert_array_equal(everything[:3], reference)
+    assert len({tuple(r) for r in everything}) == 8 == len(everything)
+    assert fire_assignments(12, 2, "all").shape == (4096, 12)
+    with pytest.raises(ValueError):
+        fire_assignments(3, 2, "best")
+
+
+def test_steering_rule_ties_and_target():
+    position = jnp.zeros((5, 2))
+    target = jnp.array([[-1.0, 0.0], [1.0, 1.0], [0.0, -2.0], [0.3, 0.31], [0.0, 0.0]])
+    # -x; +x before +y on a tie; -y; +y dominant; no-op at the target
+    np.testing.assert_array_equal(mpe.greedy_direction_actions(position, target), [1, 2, 3, 4, 0])
+
+
+def test_firefighting_expert_sends_enough_water_to_each_fire():
+    # fire 0 (at +x) needs 0.35, fire 1 (at -x) needs 0.2; capacities 0.3, 0.2, 0.1. Only robots {0, 2} -> fire 0
+    # and {1} -> fire 1 covers both: a swapped assignment the reference never generates (block g -> fire g).
+    state = FirefightingState(
+        agent_pos=jnp.zeros((3, 2)), agent_vel=jnp.zeros((3, 2)),
+        fire_pos=jnp.array([[0.8, 0.0], [-0.8, 0.0]]), fire_radius=jnp.array([0.35, 0.2]),
+        capabilities=jnp.array([[0.3, 1.0], [0.2, 2.0], [0.1, 3.0]]), step=jnp.asarray(0),
+    )
+    actions = cashmarl.expert_policy("firefighting")(jax.random.PRNGKey(0), state)
+    assert [int(actions[f"agent_{i}"]) for i in range(3)] == [2, 1, 2]  # +x, -x, +x
+    reference = cashmarl.expert_policy("firefighting", assignment="reference")(jax.random.PRNGKey(0), state)
+    # reference candidates score -0.05 ({0} | {1,2}), -0.1 ({0,1} | {2}), -0.15 ({1} | {0,2}): the first wins
+    assert [int(reference[f"agent_{i}"]) for i in range(3)] == [2, 1, 1]
+    with pytest.raises(ValueError, match="unknown option"):
+        cashmarl.expert_policy("firefighting", tie_break="x")
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize(
+    "name,teams,threshold",
+    [("firefighting", "train-reference", 0.95), ("mining", "train", 0.95)],
+)
+def test_expert_success_on_fixed_seeds(name, teams, threshold):
+    env = cashmarl.make(name, teams=teams)
+    metrics, team_return = jax.jit(lambda k: rollout_success(env, cashmarl.expert_policy(name), k, 64))(
+        jax.random.PRNGKey(0)
+    )
+    assert float(metrics["success"]) >= threshold
+    assert float(team_return) > 0
+    if name == "mining":
+        assert float(metrics["makespan"]) < 50

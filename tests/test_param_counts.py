@@ -1,0 +1,126 @@
+"""Parameter counts against the reference code's counts (policies_and_algorithms.md §6; all via eval_shape)."""
+
+from __future__ import annotations
+
+import jax
+import pytest
+
+from cashmarl.networks import AgentNetworkConfig, InputSpec, make_agent_network, reference_config
+from cashmarl.networks.params import (
+    TASK_SPECS,
+    agent_param_count,
+    count_params,
+    critic_param_count,
+    mixer_param_count,
+)
+
+FIRE, MINING = TASK_SPECS["firefighting"], TASK_SPECS["mining"]
+
+# §6.1: counts obtained by running the reference code (RNN-ID: computed from the reference layer shapes).
+REFERENCE_3_4_ROBOTS = [
+    ("qmix", "cash", FIRE, 42_469),
+    ("qmix", "rnn-exp", FIRE, 102_149),
+    ("qmix", "rnn-imp", FIRE, 102_149),
+    ("qmix", "cash", MINING, 43_365),
+    ("qmix", "rnn-exp", MINING, 103_173),
+    ("qmix", "rnn-imp", MINING, 103_173),
+    ("qmix", "rnn-id", FIRE, 103_301),
+    ("qmix", "rnn-id", MINING, 104_709),
+    ("mappo", "cash", FIRE, 26_821),
+    ("mappo", "rnn-exp", FIRE, 118_661),
+    ("mappo", "rnn-imp", FIRE, 118_661),
+    ("mappo", "cash", MINING, 27_269),
+    ("mappo", "rnn-exp", MINING, 119_685),
+    ("dagger", "cash", FIRE, 39_959_557),
+    ("dagger", "rnn-exp", FIRE, 100_786_181),
+    ("dagger", "rnn-imp", FIRE, 100_786_181),
+    ("dagger", "cash", MINING, 39_988_229),
+    ("dagger", "rnn-exp", MINING, 100_818_949),
+]
+
+
+@pytest.mark.parametrize("algorithm,architecture,spec,expected", REFERENCE_3_4_ROBOTS)
+def test_reference_agent_counts(algorithm, architecture, spec, expected):
+    assert agent_param_count(reference_config(algorithm, architecture, faithful=True), spec) == expected
+
+
+@pytest.mark.parametrize("architecture,spec,expected", [
+    ("cash", FIRE, 9_313), ("rnn-exp", FIRE, 123_265), ("cash", MINING, 10_977), ("rnn-exp", MINING, 129_921),
+])
+def test_reference_critic_counts(architecture, spec, expected):
+    # The critic of a MAPPO run is as wide as its actor (32 for CASH, 128 for the RNNs) on the concatenated obs.
+    actor = reference_config("mappo", architecture, faithful=True)
+    assert critic_param_count(actor, spec.num_agents * spec.full_obs_dim) == expected
+
+
+def test_reference_mixer_counts():
+    assert mixer_param_count(FIRE.num_agents, 60) == 20_065
+    assert mixer_param_count(MINING.num_agents, 112) == 32_129
+
+
+# §6.2, 12 robots, 3 nearest teammates (m=2, K=3, capability block 8) at the obs dims of the paper's table.
+REFERENCE_12_ROBOTS = [
+    # (algorithm, task, full obs dim, CASH, RNN)
+    ("qmix", "firefighting", 24, 42_853, 102_661),
+    ("qmix", "firefighting", 26, 43_109, 102_917),
+    ("qmix", "firefighting", 28, 43_365, 103_173),
+    ("mappo", "firefighting", 24, 169_733, 467_717),
+    ("mappo", "firefighting", 26, 169_989, 468_229),
+    ("mappo", "firefighting", 28, 170_245, 468_741),
+    ("qmix", "mining", 24, 163_525, 401_925),
+    ("qmix", "mining", 26, 164_037, 402_437),
+    ("qmix", "mining", 28, 164_549, 402_949),
+    ("mappo", "mining", 26, 169_989, 468_229),
+    ("mappo", "mining", 28, 170_245, 468_741),
+]
+
+
+@pytest.mark.parametrize("algorithm,task,full_obs_dim,cash,rnn", REFERENCE_12_ROBOTS)
+def test_reference_12_robot_counts(algorithm, task, full_obs_dim, cash, rnn):
+    spec = InputSpec(obs_dim=full_obs_dim - 8, num_capabilities=2, num_teammates=3, num_agents=12, num_actions=5)
+    assert agent_param_count(reference_config(algorithm, "cash", task=task, num_agents=12, faithful=True), spec) == cash
+    for baseline in ("rnn-exp", "rnn-imp"):
+        config = reference_config(algorithm, baseline, task=task, num_agents=12, faithful=True)
+        assert agent_param_count(config, spec) == rnn
+
+
+def test_qmix_cash_firefighting_breakdown():
+    network = make_agent_network(reference_config("qmix", "cash"), FIRE)
+    params = jax.eval_shape(network.init, jax.random.PRNGKey(0))["params"]
+    assert count_params(params["encoder"]) == 960
+    assert count_params(params["gru"]) == 24_832 == 6 * 64**2 + 4 * 64
+    assert count_params(params["adapter"]["weight_hypernet"]) == 13_536
+    assert count_params(params["adapter"]["bias_hypernet"]) == 3_141
+
+
+@pytest.mark.parametrize("algorithm,hyper_hidden", [("qmix", 32), ("mappo", 16), ("dagger", 1024)])
+def test_layer_norm_switch_removes_its_parameters(algorithm, hyper_hidden):
+    # Two hypernets x (hyper_layers - 1) LayerNorms x (scale + bias) of width h.
+    with_ln = agent_param_count(reference_config(algorithm, "cash"), FIRE)
+    without_ln = agent_param_count(reference_config(algorithm, "cash", layer_norm=False), FIRE)
+    assert with_ln - without_ln == 2 * 3 * 2 * hyper_hidden
+    if algorithm == "dagger":
+        assert without_ln == 39_947_269  # the reference's logged count of the no-LN DAgger run
+
+
+def test_default_configuration_counts_equal_reference_counts():
+    # Our default init of the bias hypernet changes values, not shapes.
+    for algorithm, expected in [("qmix", 42_469), ("mappo", 26_821), ("dagger", 39_959_557)]:
+        config = reference_config(algorithm, "cash")
+        assert config.bias_hyper_init == "context"
+        assert agent_param_count(config, FIRE) == expected
+    assert reference_config("qmix", "cash", faithful=True).bias_hyper_init == "reference"
+    assert AgentNetworkConfig().bias_hyper_init == "context"
+
+
+def test_indv_counts_one_network_per_robot():
+    for spec in (FIRE, MINING):
+        shared = agent_param_count(reference_config("qmix", "rnn-exp"), spec)
+        assert agent_param_count(reference_config("qmix", "indv"), spec) == spec.num_agents * shared
+
+
+def test_rnn_id_with_slot_sized_ids():
+    # Our default ID width is N (slot index 0..N-1) instead of the reference's 5: obs 14 + 3 x 3 = 23 for Firefighting.
+    config = reference_config("qmix", "rnn-id")
+    assert config.id_dim is None
+    assert agent_param_count(config, FIRE) == agent_param_count(reference_config("qmix", "rnn-exp"), FIRE) + 3 * 128

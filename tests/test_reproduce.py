@@ -1,0 +1,139 @@
+"""`cashmarl reproduce`: smoke grid end to end (tables, curves, parameter counts), resumable, bad input writes
+nothing."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from cashmarl.evaluation import commands
+from cashmarl.experiments import grids, reproduce
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _reproduce(argv):
+    parser = argparse.ArgumentParser()
+    commands.add_reproduce_parser(parser.add_subparsers())
+    args = parser.parse_args(["reproduce", *argv])
+    return args.handler(args)
+
+
+@pytest.fixture(scope="module")
+def one_cell(tmp_path_factory):
+    """table1, smoke budget, one cell (QMIX / Firefighting / CASH), started from a run folder that was killed
+    before its first checkpoint (only config.yaml exists): the first call resumes it, the second reuses it."""
+    from cashmarl.training import rundir
+
+    out = tmp_path_factory.mktemp("repro")
+    cell = grids.select_cells(grids.get_experiment("table1"), "smoke", algorithms=["qmix"], variants=["cash"])[0]
+    rundir.create(out / "runs" / cell.name, grids.train_config(cell, "smoke"))
+    first = reproduce.reproduce("table1", "smoke", out, algorithms=["qmix"], variants=["cash"], log=lambda m: None)
+    return out, cell, first
+
+
+def test_smoke_cell_writes_table_curves_and_parameter_counts(one_cell):
+    out, cell, first = one_cell
+    assert first.actions == {cell.name: "resumed"}
+    for name in ("table1.md", "table1.csv", "table1_params.csv", "table1_params.png",
+                 "table1_qmix_firefighting_curves.png"):
+        assert (out / name).exists(), name
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == PNG_SIGNATURE
+    markdown = (out / "table1.md").read_text()
+    assert "| QMIX | CASH |" in markdown and "Firefighting ID success" in markdown
+    assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
+
+    # The table's numbers are the per-seed evaluation results, aggregated (mean, ddof=1 std) — not re-derived.
+    evaluation = json.loads((out / "evals" / f"{cell.name}.json").read_text())
+    rows = list(csv.DictReader(open(out / "table1.csv")))
+    assert len(rows) == 1 and rows[0]["Algorithm"] == "QMIX" and rows[0]["Architecture"] == "CASH"
+    for column, (team_set, metric) in (("ID success", ("train", "success")), ("OOD SND", ("test", "snd"))):
+        per_seed = evaluation["evals"][team_set]["metrics"][metric]["per_seed"]
+        assert len(per_seed) == 2
+        assert float(rows[0][f"Firefighting {column} mean"]) == pytest.approx(np.mean(per_seed))
+        assert float(rows[0][f"Firefighting {column} std"]) == pytest.approx(np.std(per_seed, ddof=1))
+    params = list(csv.DictReader(open(out / "table1_params.csv")))
+    assert params[0]["architecture"] == "CASH" and int(params[0]["params"]) == evaluation["params"] > 0
+
+
+def test_second_call_reuses_the_finished_run(one_cell):
+    out, cell, _ = one_cell
+    metrics_before = (out / "runs" / cell.name / "metrics.csv").read_bytes()
+    eval_before = (out / "evals" / f"{cell.name}.json").stat().st_mtime_ns
+    again = reproduce.reproduce("table1", "smoke", out, algorithms=["qmix"], variants=["cash"], log=lambda m: None)
+    assert again.actions == {cell.name: "reused"}
+    assert (out / "runs" / cell.name / "metrics.csv").read_bytes() == metrics_before
+    assert (out / "evals" / f"{cell.name}.json").stat().st_mtime_ns == eval_before  # cached evaluation
+
+
+def test_a_run_of_another_config_is_refused(one_cell, capsys):
+    out, _, _ = one_cell
+    before = sorted(p.name for p in out.rglob("*"))
+    assert _reproduce(["table1", "--budget", "smoke", "--out", str(out), "--algos", "qmix", "--architectures",
+                       "cash", "--seeds", "3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "different config" in err
+    assert sorted(p.name for p in out.rglob("*")) == before
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["table9", "--budget", "smoke"], "unknown experiment 'table9'"),
+        (["table1", "--budget", "huge"], "unknown budget 'huge'"),
+        (["table1", "--budget", "smoke", "--algos", "sac"], "algorithm 'sac'"),
+        (["indv", "--budget", "smoke", "--architectures", "rnn-exp"], "architecture 'rnn-exp'"),
+        (["table1", "--budget", "smoke", "--tasks", "volcano"], "task 'volcano'"),
+    ],
+)
+def test_bad_input_gives_one_line_and_writes_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "report"
+    assert _reproduce(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("cashmarl reproduce: error:") and message in err, err
+    assert not out.exists()
+
+
+def test_missing_parent_directory_is_refused(tmp_path, capsys):
+    assert _reproduce(["table1", "--out", str(tmp_path / "a" / "b")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_every_experiment_and_budget_builds_valid_configs():
+    # Config validation only (nothing compiles): every cell of every grid under every budget is a valid run.
+    for experiment in grids.EXPERIMENTS.values():
+        for budget in grids.BUDGETS:
+            cells = grids.select_cells(experiment, budget)
+            assert cells
+            for cell in cells:
+                config = grids.train_config(cell, budget)
+                assert config.network.architecture == cell.variant.architecture
+                if experiment.fixed_teams:
+                    assert config.task.team_sampling == "fixed-per-seed"
+                if cell.variant.name == "cash-no-ln":
+                    assert config.network.layer_norm is False
+                if experiment.name == "scale":
+                    assert (config.task.num_agents, config.task.neighbours) == (12, 3)
+    paper = grids.train_config(grids.select_cells(grids.get_experiment("table1"), "paper")[0], "paper")
+    assert paper.run.num_seeds == 10 and paper.run.total_timesteps == 5_000_000  # QMIX paper settings
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(3600)
+def test_full_smoke_budget_of_table1(tmp_path):
+    # Every algorithm of Table 1 on the smoke subset (6 runs); minutes on an idle 2-core CPU.
+    result = reproduce.reproduce("table1", "smoke", tmp_path, log=lambda m: None)
+    assert set(result.actions.values()) == {"trained"}
+    rows = list(csv.DictReader(open(tmp_path / "table1.csv")))
+    assert {(r["Algorithm"], r["Architecture"]) for r in rows} == {
+        (a, v) for a in ("QMIX", "MAPPO", "DAgger") for v in ("RNN-IMP", "CASH")
+    }
+    for row in rows:
+        if row["Architecture"] == "RNN-IMP":
+            assert float(row["Firefighting OOD SND mean"]) == 0.0  # capabilities zeroed: SND 0 by construction
