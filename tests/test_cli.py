@@ -6,13 +6,6 @@ import pytest
 
 from cashmarl import cli
 
-TINY_SETS = [
-    "network.hidden_dim=8", "network.hyper_hidden_dim=8", "algorithm.num_envs=2", "algorithm.batch_size=2",
-    "algorithm.buffer_size=8", "algorithm.mixer_embed_dim=4", "algorithm.mixer_hypernet_hidden=8",
-    "run.eval_episodes=2", "run.tensorboard=false",
-]
-
-
 def test_bad_input_is_one_line_with_exit_status_2(capsys):
     assert cli.main(["train", "--set", "run.num_seedz=2"]) == 2
     err = capsys.readouterr().err.strip()
@@ -44,19 +37,22 @@ def test_train_help_shows_every_field_docstring(capsys):
     assert "Decay the learning rate linearly" in out
 
 
-@pytest.mark.timeout(300)
-def test_tiny_train_then_resume_of_the_finished_run(tmp_path, capsys):
+@pytest.mark.timeout(120)
+def test_train_then_resume_of_the_finished_run(tmp_path, capsys):
+    # The CLI wiring on the engine's toy algorithm (registered by test_engine; QMIX itself is tested in test_qmix).
+    import test_engine  # noqa: F401  registers "toy"
+
     run_dir = tmp_path / "run"
-    args = ["train", "--timesteps", "200", "--seeds", "1", "--run-dir", str(run_dir), "--no-progress"]
-    for pair in TINY_SETS:
-        args += ["--set", pair]
+    args = ["train", "--algo", "toy", "--timesteps", "200", "--seeds", "2", "--run-dir", str(run_dir),
+            "--no-progress", "--set", "run.eval_interval=100", "--set", "run.tensorboard=false"]
     assert cli.main(args) == 0
     first = capsys.readouterr().out
     assert "unseen test teams (OOD)" in first
     final = json.loads((run_dir / "final_eval.json").read_text())
-    assert final["env_steps"] == 200
+    assert final["env_steps"] == 200 and len(final["metrics"]["eval_ood/success"]["per_seed"]) == 2
     # a second fresh train in the same folder is refused; resuming a finished run reproduces its final numbers
     assert cli.main(args) == 2
     assert "already holds a run" in capsys.readouterr().err
+    (run_dir / "final_eval.json").unlink()
     assert cli.main(["train", "--resume", str(run_dir), "--no-progress"]) == 0  # display flags are allowed
     assert json.loads((run_dir / "final_eval.json").read_text())["metrics"] == final["metrics"]

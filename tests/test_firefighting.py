@@ -172,3 +172,15 @@ def test_twelve_robot_variant():
     assert env.observation_space("agent_0").shape == (16,)
     assert env.num_teammates_observed == 3
     assert cashmarl.make("firefighting", num_agents=12, neighbours=3, num_fires=3).task_obs_dim == 19
+
+
+def test_placement_choice_is_first_free_else_best():
+    from cashmarl.tasks.firefighting import _first_free_or_best
+
+    choose = jax.jit(jax.vmap(_first_free_or_best))
+    rng = np.random.default_rng(0)
+    clearance = rng.normal(size=(200, 6)).astype(np.float32) - 0.8
+    clearance[:20] = -np.abs(clearance[:20])  # no free candidate: the best one
+    clearance[20, :] = -0.5  # tie among the best: the first
+    expected = [int(np.argmax(c > 0)) if (c > 0).any() else int(np.argmax(c)) for c in clearance]
+    np.testing.assert_array_equal(choose(jnp.asarray(clearance)), expected)

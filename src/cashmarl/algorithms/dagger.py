@@ -203,7 +203,8 @@ def collect(env, expert, network, params, beta, key, *, num_envs: int, num_round
                 actions, learner_acted = mix_actions(mix_key, beta, expert_actions, learner_actions)
             else:
                 actions, learner_acted = expert_actions, jnp.zeros((num_envs,), bool)
-            _, states, rewards, _, info = jax.vmap(env.step)(jax.random.split(env_key, num_envs), states, actions)
+            # step_env: every episode is exactly `length` steps and each round resets, so no auto-reset is needed.
+            _, states, rewards, _, info = jax.vmap(env.step_env)(jax.random.split(env_key, num_envs), states, actions)
             team_reward = sum(rewards[a] for a in env.agents)
             record = LabelledTrajectory(inputs, expert_actions, actions, learner_acted)
             return (carry, states), (record, team_reward, info["success"])

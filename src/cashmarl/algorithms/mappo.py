@@ -517,7 +517,7 @@ class MAPPO:
             actor_params = optax.apply_updates(actor_params, updates)
             updates, critic_opt = self.critic_optimiser.update(critic_grads, critic_opt, critic_params)
             critic_params = optax.apply_updates(critic_params, updates)
-            metrics = {**actor_metrics, **critic_metrics, "grad_norm_actor": optax.global_norm(actor_grads)}
+            metrics = {**actor_metrics, **critic_metrics, "grad_norm_actor": optax.tree.norm(actor_grads)}
             return (actor_params, critic_params, actor_opt, critic_opt), metrics
 
         def epoch(train, epoch_key):

@@ -481,6 +481,8 @@ def format_result(result: EvalResult, summary: dict | None = None) -> str:
     info = result.info
     size = info["team_size"]
     teams = f"{info['num_teams']} teams" if info["num_teams"] else "a robot pool"
+    if info["teams"].startswith("train (each"):
+        teams = "one fixed team per seed"
     lines = [
         f"{info['algo']} / {info['task']} / {info['architecture']}: update {info['update']} "
         f"({info['env_steps']:,} env steps), {info['num_seeds']} seed(s)",

@@ -357,6 +357,7 @@ class AgentNetwork:
                 )
         self.encoder_input_dim = _encoder_input_dim(inputs_kind, spec, self.id_dim)
         self.model = _AgentModel(config, self.encoder_input_dim, spec.num_actions)
+        self.decode_in_scan = False
 
     # ----------------------------------------------------------------------------------------------- parameters
     def init(self, key: jax.Array):
@@ -497,8 +498,16 @@ class AgentNetwork:
         encoder_inputs, context = self.network_inputs(inputs)
         gates = self._apply(params, _AgentModel.input_gates, encoder_inputs)
         kernel, bias = self._apply(params, _AgentModel.recurrent_weights)
-        final_carry, carries = scan_gru(kernel, bias, carry, gates, resets)
-        return final_carry, self._apply(params, _AgentModel.decode, carries, context)
+        if not self.decode_in_scan:
+            final_carry, carries = scan_gru(kernel, bias, carry, gates, resets)
+            return final_carry, self._apply(params, _AgentModel.decode, carries, context)
+
+        def step(previous, step_inputs):
+            step_gates, step_context, reset = step_inputs
+            new = gru_recurrence(kernel, bias, reset_carry(previous, reset), step_gates)
+            return new, self._apply(params, _AgentModel.decode, new, step_context)
+
+        return jax.lax.scan(step, carry, (gates, context, resets))
 
     def decoder_weights(self, params, carry, inputs: PolicyInputs):
         """CASH only: the generated layer ``(kernel [..., N, H, out], bias [..., N, out])`` for ``inputs``.
