@@ -174,13 +174,16 @@ def test_scan_gru_with_resets_matches_numpy_loop(gru):
 
 
 # --------------------------------------------------------------------------------------------- step/unroll
-@pytest.mark.parametrize("which", ["cash", "indv"])
-def test_unroll_equals_repeated_steps_with_resets(which, cash, baselines):
+@pytest.mark.parametrize("which,decode_in_scan", [("cash", True), ("cash", False), ("indv", True), ("indv", False)])
+def test_unroll_equals_repeated_steps_with_resets(which, decode_in_scan, cash, baselines):
     compiled = cash if which == "cash" else baselines["indv"]
+    network = make_agent_network(compiled.net.config, SPEC)  # a fresh object: the fixture stays untouched
+    network.decode_in_scan = decode_in_scan
+    unroll = jax.jit(network.unroll)
     inputs = random_inputs(3, (4, 2))
     resets = jnp.array([[False, False], [False, True], [False, False], [True, False]])
     carry0 = normal(4, (2, 3, HIDDEN))
-    final, outs = compiled.unroll(compiled.params, carry0, inputs, resets)
+    final, outs = unroll(compiled.params, carry0, inputs, resets)
     carry = carry0
     for t in range(4):
         carry, out = compiled.step(compiled.params, carry, jax.tree.map(lambda a: a[t], inputs), resets[t])

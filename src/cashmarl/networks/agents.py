@@ -327,7 +327,7 @@ class AgentNetwork:
     """A built agent network; every method is pure and jit-able (see docs/architecture.md, "Network contract").
 
     Shapes: B = any leading batch axes (e.g. envs), N robots, H = ``config.hidden_dim``, A actions, T time.
-    Parameters of the shared architectures do not depend on N, so a network built for another team size with the
+    Parameters of CASH, RNN-EXP and RNN-IMP do not depend on N, so a network built for another team size with the
     same ``obs_dim``, ``num_capabilities`` and ``num_teammates`` runs the same parameters.
     """
 
@@ -357,11 +357,15 @@ class AgentNetwork:
                 )
         self.encoder_input_dim = _encoder_input_dim(inputs_kind, spec, self.id_dim)
         self.model = _AgentModel(config, self.encoder_input_dim, spec.num_actions)
-        self.decode_in_scan = False
+        # Where unroll runs the decoder (same numbers either way). On CPU, decoding step by step inside the scan
+        # measured ~1.5x faster for QMIX CASH (T=50, 32 episodes; the per-step working set stays in cache); on
+        # accelerators decoding all steps at once after the scan keeps the sequential loop to the GRU recurrence.
+        self.decode_in_scan = jax.default_backend() == "cpu"
 
     # ----------------------------------------------------------------------------------------------- parameters
     def init(self, key: jax.Array):
-        """Initialises parameters. Call per seed outside any ``vmap`` (orthogonal init uses QR, see module docs).
+        """Initialises parameters. Call per seed outside any ``vmap``: orthogonal init uses QR, and a batched QR
+        inside ``jit(vmap)`` deadlocks jaxlib 0.10.2 on CPU.
 
         INDV returns N independently initialised parameter sets stacked on a leading robot axis.
         """
@@ -485,8 +489,9 @@ class AgentNetwork:
     def unroll(self, params, carry, inputs: PolicyInputs, resets):
         """``lax.scan`` of :meth:`step` over time: ``inputs [T, B, N, ...]``, ``resets [T, B]``.
 
-        Returns ``(final carry [B, N, H], out [T, B, N, A])``. The encoder and the GRU input projections (and the
-        decoder, which does not feed back) run for all T at once outside the scan.
+        Returns ``(final carry [B, N, H], out [T, B, N, A])``. The encoder and the GRU input projections run for
+        all T at once before the scan; the decoder (which does not feed back) runs inside the scan if
+        ``self.decode_in_scan`` (the default on CPU) and for all T at once after it otherwise.
         """
         lead = self.check_inputs(inputs)
         if len(lead) < 1:
