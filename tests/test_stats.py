@@ -10,6 +10,7 @@ import os
 import numpy as np
 import pytest
 
+from cashmarl import io as atomic_io
 from cashmarl.evaluation import stats
 
 
@@ -180,13 +181,13 @@ def test_atomic_write_leaves_no_partial_file_when_the_writer_raises(tmp_path):
         raise RuntimeError("disk full")
 
     with pytest.raises(RuntimeError, match="disk full"):
-        stats.atomic_write(target, failing_writer)
+        atomic_io.atomic_write(target, failing_writer)
     assert not target.exists()
     assert os.listdir(tmp_path) == []
 
-    stats.atomic_write_text(target, "old\n")
+    atomic_io.atomic_write_text(target, "old\n")
     with pytest.raises(RuntimeError):
-        stats.atomic_write(target, failing_writer)
+        atomic_io.atomic_write(target, failing_writer)
     assert target.read_text() == "old\n"  # the previous version survives
     assert target.stat().st_mode & 0o777 == 0o644  # not mkstemp's private 0600
     assert os.listdir(tmp_path) == ["table.md"]
@@ -194,4 +195,4 @@ def test_atomic_write_leaves_no_partial_file_when_the_writer_raises(tmp_path):
 
 def test_atomic_write_into_a_missing_directory_is_a_one_line_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
-        stats.atomic_write_text(tmp_path / "missing" / "t.md", "x")
+        atomic_io.atomic_write_text(tmp_path / "missing" / "t.md", "x")

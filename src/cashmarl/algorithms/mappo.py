@@ -484,7 +484,6 @@ class MAPPO:
         """One MAPPO update (pure; vmap it over seeds)."""
         window_start = {"actor": state.actor_carry, "critic": state.critic_carry}
         state, transitions, last_value = self.collect(state)
-        N = self.num_agents
         shape = transitions.rewards.shape  # [T, E, N]
         advantages, targets = generalized_advantage_estimates(
             transitions.rewards,
@@ -504,7 +503,6 @@ class MAPPO:
             "advantages": advantages,
             "targets": targets,
         }
-        del N
 
         def minibatch_step(train, minibatch):
             actor_params, critic_params, actor_opt, critic_opt = train

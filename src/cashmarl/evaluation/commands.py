@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from cashmarl.io import write_json_atomic
+
 __all__ = [
     "add_parsers",
     "add_eval_parser",
@@ -91,7 +93,7 @@ def run_eval(args) -> int:
         summary = result.summary()
         print(evaluate.format_result(result, summary))
         if json_path is not None:
-            evaluate.write_json_atomic(json_path, summary)
+            write_json_atomic(json_path, summary)
             print(f"wrote {json_path}")
     except ValueError as error:
         return _fail("eval", error)

@@ -61,7 +61,6 @@ __all__ = [
     "evaluate_run",
     "evaluate_trained",
     "format_result",
-    "write_json_atomic",
 ]
 
 TEAM_CHOICES = ("train", "test")
@@ -504,13 +503,6 @@ def format_result(result: EvalResult, summary: dict | None = None) -> str:
         seeds = " ".join("nan" if v is None else f"{v:.3f}" for v in entry["per_seed"])
         lines.append(f"{name:<20} {entry['mean']:>10.3f} ± {std:<7} {interval:>22}   {seeds}")
     return "\n".join(lines)
-
-
-def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
-    """Writes ``data`` as indented JSON atomically (a failure leaves no partial file)."""
-    from cashmarl.evaluation.stats import atomic_write_text
-
-    return atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from cashmarl.evaluation.stats import atomic_write_bytes
+from cashmarl.io import atomic_write_bytes
 
 __all__ = [
     "PAPER_COLOURS",

@@ -24,14 +24,14 @@ References:
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from cashmarl.io import atomic_write
 
 __all__ = ["EpisodeRecord", "play_episode", "render_episode", "render_gif", "parse_team", "expert_actor"]
 
@@ -216,19 +216,14 @@ def write_gif(frames: list, out, fps: float = 10.0) -> Path:
         raise ValueError("no frames to write")
     if not fps > 0:
         raise ValueError(f"fps={fps!r} must be > 0")
-    descriptor, temporary = tempfile.mkstemp(dir=out.parent if str(out.parent) else ".", prefix=f".{out.name}.",
-                                             suffix=".gif")
-    os.close(descriptor)
-    try:
-        palette = [frame.convert("P", palette=1, colors=255) for frame in frames]  # 1 = Image.Palette.ADAPTIVE
+    palette = [frame.convert("P", palette=1, colors=255) for frame in frames]  # 1 = Image.Palette.ADAPTIVE
+
+    def write(handle):
         # disposal 1 + optimize off: every frame is stored whole, so tools count exactly one frame per state.
-        palette[0].save(temporary, save_all=True, append_images=palette[1:], duration=int(round(1000 / fps)),
-                        loop=0, optimize=False, disposal=1)
-        os.replace(temporary, out)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.remove(temporary)
-        raise
+        palette[0].save(handle, format="GIF", save_all=True, append_images=palette[1:],
+                        duration=int(round(1000 / fps)), loop=0, optimize=False, disposal=1)
+
+    atomic_write(out, write, binary=True)
     return out
 
 

@@ -17,13 +17,14 @@ import csv
 import io
 import math
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
+
+from cashmarl.io import atomic_write_text
 
 __all__ = [
     "SeedSummary",
@@ -36,56 +37,12 @@ __all__ = [
     "table_to_markdown",
     "table_to_csv",
     "write_table",
-    "atomic_write",
-    "atomic_write_text",
-    "atomic_write_bytes",
 ]
 
 TABLE1_METRICS = ("ID success", "OOD success", "OOD SND")
 """The paper's Table 1 metric columns, repeated per task."""
 
 BOOTSTRAP_METHODS = ("percentile", "basic", "BCa")
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# Atomic writes: a reader (or a crash) never sees a half-written file.
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[IO[Any]], None], *, binary: bool = False) -> Path:
-    """Calls ``write(file)`` on a temporary file in ``path``'s directory, then renames it onto ``path``.
-
-    If ``write`` raises, the temporary file is removed, ``path`` is left as it was and the error propagates.
-    """
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise ValueError(f"cannot write {str(path)!r}: directory {str(directory)!r} does not exist")
-    descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        text_options = {} if binary else {"encoding": "utf-8", "newline": ""}
-        with os.fdopen(descriptor, "wb" if binary else "w", **text_options) as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        # mkstemp creates the file private (0600); give it the permissions a plain write would (keep an existing
-        # file's mode).
-        os.chmod(temporary, path.stat().st_mode & 0o777 if path.exists() else 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.remove(temporary)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Writes ``text`` (UTF-8) to ``path`` atomically."""
-    return atomic_write(path, lambda f: f.write(text))
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Writes ``data`` to ``path`` atomically."""
-    return atomic_write(path, lambda f: f.write(data), binary=True)
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Callable
 
 from cashmarl.experiments import grids
+from cashmarl.io import atomic_write_text, write_json_atomic
 
 __all__ = ["ReproduceResult", "reproduce", "prepare"]
 
@@ -126,7 +127,7 @@ def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, team_set
         "params": count_params(trained.seed_params(0)),
         "evals": evals,
     }
-    evaluate_lib.write_json_atomic(eval_path, record)
+    write_json_atomic(eval_path, record)
     return record
 
 
@@ -270,16 +271,16 @@ def reproduce(
     params_csv = "algorithm,task,architecture,params\n" + "".join(
         f"{r['algorithm']},{r['task']},{r['architecture']},{r['params']}\n" for r in params_rows
     )
-    files.append(stats.atomic_write_text(out / f"{spec.name}_params.csv", params_csv))
+    files.append(atomic_write_text(out / f"{spec.name}_params.csv", params_csv))
 
     if budget == "smoke":
         notes.append("smoke budget: tiny networks and one or two updates; the numbers only show that the pipeline works")
     reused = [name for name, action in actions.items() if action == "reused"]
     if reused:
         notes.append(f"reused finished runs: {', '.join(reused)}")
-    csv_path = stats.atomic_write_text(out / f"{spec.name}.csv", stats.table_to_csv(table))
+    csv_path = atomic_write_text(out / f"{spec.name}.csv", stats.table_to_csv(table))
     md_path = out / f"{spec.name}.md"
     files = [md_path, csv_path] + files
-    stats.atomic_write_text(md_path, _markdown_report(spec, budget, planned, table, params_rows, notes, files))
+    atomic_write_text(md_path, _markdown_report(spec, budget, planned, table, params_rows, notes, files))
     log(f"wrote {md_path}")
     return ReproduceResult(files=[Path(f) for f in files], actions=actions, records=records)

@@ -25,7 +25,6 @@ import importlib.resources
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import yaml
+
+from cashmarl.io import atomic_write_text
 
 __all__ = [
     "CAPABILITY_NAMES",
@@ -480,18 +481,7 @@ def save_teams(teamset: TeamSet, path) -> Path:
     text = (json.dumps(teamset_to_mapping(teamset), indent=2) + "\n") if suffix == ".json" \
         else teamset_to_yaml(teamset)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp_name, path)
-    except BaseException:
-        if os.path.exists(tmp_name):
-            os.unlink(tmp_name)
-        raise
-    return path
+    return atomic_write_text(path, text)
 
 
 # ---------------------------------------------------------------------------------------------- builtins
