@@ -1,7 +1,7 @@
 """Learning benchmark: QMIX with CASH vs RNN-EXP vs RNN-IMP on Firefighting and Mining, on a CPU budget.
 
 Trains every (task, architecture) cell with ``--seeds`` seeds for ``--timesteps`` env transitions (same schedule as
-``cashmarl quickstart``: ε anneals over the first 40% of the budget) and prints the final greedy in-distribution
+``cashmarl quickstart``: ε anneals over the first 25% of the budget) and prints the final greedy in-distribution
 (training teams) and out-of-distribution (unseen test teams) success, mean ± std over seeds (ddof 1, as the paper).
 
     .venv/bin/python benchmarks/learning_qmix.py                          # ~30 min on a 2-core CPU
@@ -30,7 +30,7 @@ def cell_config(task: str, arch: str, timesteps: int, seeds: int, seeds_per_prog
     from cashmarl.training import config as C
 
     return C.build_config("qmix", task, arch, overrides={
-        "algorithm": {"epsilon_anneal_transitions": max(1, int(0.4 * timesteps))},
+        "algorithm": {"epsilon_anneal_transitions": max(1, int(0.25 * timesteps))},
         "run": {"total_timesteps": timesteps, "num_seeds": seeds, "seeds_per_program": seeds_per_program,
                 "eval_interval": max(timesteps // 4, 1), "checkpoint_interval": 0, "progress": False,
                 "tensorboard": False},

@@ -84,6 +84,40 @@ def sustained_matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
     return 2 * size**3 * repeats / best / 1e9
 
 
+def matmul_flops(fn, *args) -> float:
+    """Model FLOPs of ``fn(*args)``: 2·M·N·K of every ``dot_general`` in its jaxpr, with ``scan`` bodies multiplied by
+    their length (XLA's cost analysis counts a loop body once, whatever its trip count) and the larger branch of a
+    ``cond``. Elementwise work is not counted, so this is the number to hold against a matmul rate."""
+    import math
+
+    import jax
+
+    def count(jaxpr) -> float:
+        total = 0.0
+        for eqn in jaxpr.eqns:
+            name = eqn.primitive.name
+            if name == "dot_general":
+                (lhs_contract, _), (lhs_batch, _) = eqn.params["dimension_numbers"]
+                lhs, rhs = (v.aval.shape for v in eqn.invars)
+                out = eqn.outvars[0].aval.shape
+                contracted = math.prod(lhs[d] for d in lhs_contract)
+                total += 2.0 * math.prod(out) * contracted
+            elif name == "scan":
+                total += eqn.params["length"] * count(eqn.params["jaxpr"].jaxpr)
+            elif name == "cond":
+                total += max(count(branch.jaxpr) for branch in eqn.params["branches"])
+            elif name == "while":
+                total += count(eqn.params["body_jaxpr"].jaxpr)  # unknown trip count: once
+            else:
+                for param in eqn.params.values():
+                    inner = getattr(param, "jaxpr", None)
+                    if inner is not None:
+                        total += count(getattr(inner, "jaxpr", inner))
+        return total
+
+    return count(jax.make_jaxpr(fn)(*args).jaxpr)
+
+
 def _flops(compiled) -> float:
     analysis = compiled.cost_analysis()
     if isinstance(analysis, (list, tuple)):
@@ -109,7 +143,9 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
     t0 = time.perf_counter()
     program = engine._chunk_program(algorithm, chunk).lower(states).compile()
     compile_s = time.perf_counter() - t0
-    flops_per_update = _flops(program) / chunk / seeds  # per seed
+    one_state = jax.tree.map(lambda x: x[0], states)
+    flops_per_update = matmul_flops(lambda s: algorithm.update(s)[0], one_state)  # per seed, counted from the jaxpr
+    xla_flops_per_update = _flops(program) / chunk / seeds  # XLA's count (loop bodies once) for reference
 
     # Warm up past the replay warm-up (the first updates skip learning) so timed chunks do the full work.
     states, metrics = program(states)
@@ -133,7 +169,14 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
                 algorithm.qc.num_envs,
             ).team_rewards.sum()
 
-        collect_all = jax.jit(lambda s: jax.lax.map(lambda _: jax.vmap(collect)(s).sum(), jnp.arange(chunk)))
+        def collect_chunk(s):
+            # a different key every iteration, so XLA cannot hoist the (otherwise loop-invariant) rollout
+            return jax.lax.map(
+                lambda i: jax.vmap(collect)(s.replace(rng=jax.vmap(jax.random.fold_in, (0, None))(s.rng, i))).sum(),
+                jnp.arange(chunk),
+            )
+
+        collect_all = jax.jit(collect_chunk)
         collect_all(states).block_until_ready()
         t1 = time.perf_counter()
         collect_all(states).block_until_ready()
@@ -159,6 +202,7 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
         "compile_s": compile_s,
         "init_s": init_s,
         "mflop_per_env_step": flops_per_update / algorithm.env_steps_per_update / 1e6,
+        "xla_mflop_per_env_step": xla_flops_per_update / algorithm.env_steps_per_update / 1e6,
         "achieved_gflops": gflops,
         "eval_compile_s": eval_compile_s,
         "eval_call_s": eval_s,

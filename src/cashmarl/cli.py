@@ -166,7 +166,7 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
 
 # -------------------------------------------------------------------------------------------------- quickstart
 
-QUICKSTART_TIMESTEPS = 300_000
+QUICKSTART_TIMESTEPS = 800_000
 
 
 def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
@@ -180,13 +180,14 @@ def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
 def quickstart_config(timesteps: int = QUICKSTART_TIMESTEPS, seeds: int = 1, progress: bool = True):
     """QMIX + CASH on Firefighting with a short-budget schedule that learns within a few CPU minutes.
 
-    Changes from the paper preset (all documented in docs/training.md): ε anneals over the first 40% of the budget
-    instead of 800k transitions, the learning rate decays over the shorter run, evaluation every 50k steps.
+    Changes from the paper preset (documented in docs/training.md): ε anneals over the first 25% of the budget
+    instead of 800k transitions (the paper's schedule would explore for the whole short run), and the learning rate
+    decays linearly over the shorter run; evaluation every 50k steps, no intermediate checkpoints.
     """
     from cashmarl.training import config as C
 
     return C.build_config("qmix", "firefighting", "cash", overrides={
-        "algorithm": {"epsilon_anneal_transitions": max(1, int(0.4 * timesteps))},
+        "algorithm": {"epsilon_anneal_transitions": max(1, int(0.25 * timesteps))},
         "run": {"total_timesteps": int(timesteps), "num_seeds": seeds, "eval_interval": 50_000,
                 "eval_episodes": 32, "checkpoint_interval": 0, "progress": progress},
     })
@@ -225,17 +226,33 @@ def build_parser() -> argparse.ArgumentParser:
         sub = subparsers.add_parser(entry.name, help=entry.help, description=entry.help)
         entry.add_arguments(sub)
         sub.set_defaults(_run=entry.run)
+    # Subcommands of the higher layers add themselves to `subparsers` and set_defaults(handler=run(args) -> int).
+    for module_name, hooks in EXTERNAL_PARSERS:
+        try:
+            module = __import__(module_name, fromlist=["_"])
+        except ImportError:
+            continue
+        for hook in hooks:
+            if hasattr(module, hook):
+                getattr(module, hook)(subparsers)
     return parser
+
+
+# (module, [add_<name>_parser(subparsers) functions]) of the evaluation/experiment layers.
+EXTERNAL_PARSERS = [
+    ("cashmarl.evaluation.commands", ["add_eval_parser", "add_render_parser", "add_reproduce_parser"]),
+]
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not hasattr(args, "_run"):
+    run = getattr(args, "_run", None) or getattr(args, "handler", None)
+    if run is None:
         parser.print_help()
         return 2
     try:
-        return args._run(args)
+        return run(args)
     except ValueError as error:  # config/checkpoint/team problems: one line, no traceback
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         print(f"cashmarl: error: {message}", file=sys.stderr)

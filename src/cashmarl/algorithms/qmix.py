@@ -152,8 +152,8 @@ class QMIX:
             optax.clip_by_global_norm(qc.max_grad_norm),
             optax.adamw(learning_rate=schedule, eps=qc.adam_eps, weight_decay=qc.weight_decay),
         )
-        # jit (one seed, never vmapped): compiled once instead of op-by-op initialisation per seed.
-        self._init_params = jax.jit(self._init_params_eager)
+        # jit (one seed, never vmapped): one compile instead of hundreds of tiny op-by-op kernels per seed.
+        self._init_jit = jax.jit(self._init_state)
         self.evaluator = rollout.make_id_ood_evaluator(
             self.train_env, self.test_env, rollout.greedy_policy(self.network), config.run.eval_episodes
         )
@@ -173,29 +173,28 @@ class QMIX:
             "dones": jnp.zeros((t,), jnp.bool_),
         }
 
-    def _init_params_eager(self, key):
-        key_agent, key_mixer = jax.random.split(key)
+    def _init_state(self, key, team) -> QMIXState:
+        key_agent, key_mixer, key_run = jax.random.split(key, 3)
         agent_params = self.network.init(key_agent)
         mixer_params = self.mixer.init(key_mixer, jnp.zeros((1, self.num_agents)), jnp.zeros((1, self.state_dim)))
-        return {"agent": agent_params, "mixer": mixer_params}
-
-    def init(self, key, seed: int = 0) -> QMIXState:
-        """Host-side, per seed (orthogonal inits are never vmapped)."""
-        key_params, key_run = jax.random.split(key)
-        params = self._init_params(key_params)
-        if self.fixed_teams:
-            team = self.seed_teams[seed]
-        else:
-            team = jnp.zeros((self.num_agents, self.train_env.num_capabilities), jnp.float32)
+        params = {"agent": agent_params, "mixer": mixer_params}
         return QMIXState(
             params=params,
             target_params=jax.tree.map(jnp.copy, params),
             opt_state=self.optimizer.init(params),
-            buffer=jax.jit(self.buffer.init)(self._example_episode()),
+            buffer=self.buffer.init(self._example_episode()),
             rng=key_run,
             update=jnp.zeros((), jnp.int32),
             team=team,
         )
+
+    def init(self, key, seed: int = 0) -> QMIXState:
+        """Host-side, per seed: one jit-compiled program (never vmapped: orthogonal inits use QR)."""
+        if self.fixed_teams:
+            team = self.seed_teams[seed]
+        else:
+            team = jnp.zeros((self.num_agents, self.train_env.num_capabilities), jnp.float32)
+        return self._init_jit(key, team)
 
     # ------------------------------------------------------------------------------------------------ acting
     def _exploring_policy(self, epsilon) -> rollout.Policy:
@@ -234,14 +233,11 @@ class QMIX:
         steps, batch = episodes["team_rewards"].shape
         resets = jnp.zeros((steps, batch), bool).at[0].set(True)
         carry = self.network.initial_carry((batch,))
-        # Online and target Q-values in ONE unroll: the two parameter sets are stacked on a vmap axis, so the GRU's
-        # sequential scan runs once with batched matmuls instead of twice (gradients reach the online half only).
-        stacked = jax.tree.map(
-            lambda online, target: jnp.stack([online, jax.lax.stop_gradient(target)]),
-            params["agent"], target_params["agent"],
-        )
-        _, q_both = jax.vmap(self.network.unroll, in_axes=(0, None, None, None))(stacked, carry, inputs, resets)
-        q_online, q_target = q_both[0], q_both[1]  # [T, B, N, A] each
+        # Two separate unrolls: stacking online and target parameters on a vmap axis (one scan) measured 1.4-1.6x
+        # slower per gradient step and slower to compile on this CPU, because the backward pass then also runs
+        # through the target half.
+        _, q_online = self.network.unroll(params["agent"], carry, inputs, resets)  # [T, B, N, A]
+        _, q_target = self.network.unroll(jax.lax.stop_gradient(target_params["agent"]), carry, inputs, resets)
         actions = episodes["actions"][..., None]
         chosen_q = jnp.take_along_axis(q_online, actions, axis=-1)[..., 0]  # [T, B, N]
         if qc.double_q:
