@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cashmarl.algorithms.gae import generalized_advantage_estimates
+from cashmarl.algorithms.targets import generalized_advantage_estimates
 
 
 def gae_python_loop(rewards, values, dones, last_value, gamma, lam):

@@ -22,4 +22,11 @@ def expert_policy(name, **options):
     return _expert_policy(name, **options)
 
 
-__all__ = ["make", "expert_policy", "__version__"]
+def load_policy(run_dir, **options):
+    """Loads a trained run's greedy policy; see :func:`cashmarl.evaluation.evaluate.load_policy`."""
+    from cashmarl.evaluation.evaluate import load_policy as _load_policy
+
+    return _load_policy(run_dir, **options)
+
+
+__all__ = ["make", "expert_policy", "load_policy", "__version__"]

@@ -166,40 +166,46 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
 
 # -------------------------------------------------------------------------------------------------- quickstart
 
-QUICKSTART_TIMESTEPS = 800_000
+QUICKSTART_TIMESTEPS = 320_000
+QUICKSTART_CHOICES = {"algo": ("mappo", "qmix"), "task": ("mining", "firefighting")}
 
 
 def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-dir", default="runs/quickstart", help="run folder (default runs/quickstart)")
+    parser.add_argument("--algo", default="mappo", choices=QUICKSTART_CHOICES["algo"], help="algorithm (default mappo)")
+    parser.add_argument("--task", default="mining", choices=QUICKSTART_CHOICES["task"], help="task (default mining)")
     parser.add_argument("--timesteps", type=float, default=QUICKSTART_TIMESTEPS,
                         help=f"env transitions (default {QUICKSTART_TIMESTEPS:,})")
     parser.add_argument("--seeds", type=int, default=1, help="seeds (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def quickstart_config(timesteps: int = QUICKSTART_TIMESTEPS, seeds: int = 1, progress: bool = True):
-    """QMIX + CASH on Firefighting with a short-budget schedule that learns within a few CPU minutes.
+def quickstart_config(timesteps: int = QUICKSTART_TIMESTEPS, seeds: int = 1, progress: bool = True,
+                      algo: str = "mappo", task: str = "mining"):
+    """A CASH team policy with a short budget that learns within a few CPU minutes, tested on unseen teams.
 
-    Changes from the paper preset (documented in docs/training.md): ε anneals over the first 25% of the budget
-    instead of 800k transitions (the paper's schedule would explore for the whole short run), and the learning rate
-    decays linearly over the shorter run; evaluation every 50k steps, no intermediate checkpoints.
+    Default: MAPPO + CASH on Mining with the paper's MAPPO hyperparameters (its learning rate anneals over the
+    shorter run). With ``algo="qmix"``, ε anneals over the first 25% of the budget instead of 800k transitions (the
+    paper's schedule would explore for the whole short run). Evaluation every 80k steps, no intermediate checkpoints.
     """
     from cashmarl.training import config as C
 
-    return C.build_config("qmix", "firefighting", "cash", overrides={
-        "algorithm": {"epsilon_anneal_transitions": max(1, int(0.25 * timesteps))},
-        "run": {"total_timesteps": int(timesteps), "num_seeds": seeds, "eval_interval": 50_000,
-                "eval_episodes": 32, "checkpoint_interval": 0, "progress": progress},
-    })
+    run = {"total_timesteps": int(timesteps), "num_seeds": seeds, "eval_interval": 80_000,
+           "eval_episodes": 32, "checkpoint_interval": 0, "progress": progress}
+    overrides: dict = {"run": run}
+    if algo == "qmix":
+        overrides["algorithm"] = {"epsilon_anneal_transitions": max(1, int(0.25 * timesteps))}
+    return C.build_config(algo, task, "cash", overrides=overrides)
 
 
-@subcommand("quickstart", "train CASH with QMIX on Firefighting in a few minutes and test it on unseen teams",
-            _add_quickstart_arguments)
+@subcommand("quickstart", "train a CASH team policy in a few minutes (MAPPO on Mining by default) and test it on "
+            "unseen teams", _add_quickstart_arguments)
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from cashmarl.training import engine
 
-    config = quickstart_config(int(args.timesteps), args.seeds, progress=not args.no_progress)
-    print(f"quickstart: QMIX + CASH on Firefighting, {config.run.total_timesteps:,} env steps, "
+    config = quickstart_config(int(args.timesteps), args.seeds, progress=not args.no_progress, algo=args.algo,
+                               task=args.task)
+    print(f"quickstart: {args.algo.upper()} + CASH on {args.task}, {config.run.total_timesteps:,} env steps, "
           f"{config.run.num_seeds} seed(s) -> {args.run_dir}", file=sys.stderr)
     start = time.perf_counter()
     result = engine.train_from_config(config, run_dir=args.run_dir, overwrite=True)
@@ -228,10 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
         sub.set_defaults(_run=entry.run)
     # Subcommands of the higher layers add themselves to `subparsers` and set_defaults(handler=run(args) -> int).
     for module_name, hooks in EXTERNAL_PARSERS:
-        try:
-            module = __import__(module_name, fromlist=["_"])
-        except ImportError:
-            continue
+        module = __import__(module_name, fromlist=["_"])
         for hook in hooks:
             if hasattr(module, hook):
                 getattr(module, hook)(subparsers)

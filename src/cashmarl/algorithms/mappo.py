@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from cashmarl.algorithms.gae import generalized_advantage_estimates
+from cashmarl.algorithms.targets import generalized_advantage_estimates
 from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_agent_network, make_critic
 from cashmarl.tasks.base import PolicyInputs
 from cashmarl.tasks.teams import per_seed_teams
