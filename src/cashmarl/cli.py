@@ -67,6 +67,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=None, help="a config YAML (e.g. another run's config.yaml) as the base")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override any config field, e.g. --set algorithm.lr=0.001 (repeatable)")
+    parser.add_argument("--preset", default="paper",
+                        help="named preset of the algorithm: paper (default); dagger also has cpu")
     parser.add_argument("--no-preset", action="store_true", help="start from library defaults, not the paper preset")
     parser.add_argument("--resume", default=None, metavar="RUN_DIR",
                         help="continue a killed run from its newest checkpoint (no other config options)")
@@ -107,6 +109,7 @@ def resolve_train_config(args: argparse.Namespace):
         args.arch or "cash",
         overrides=C._deep_merge(named, overrides),
         preset=not args.no_preset,
+        preset_name=args.preset,
     )
 
 

@@ -539,7 +539,8 @@ def _register():
     from cashmarl.training.config import AlgorithmEntry, register_algorithm
 
     return register_algorithm(
-        AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=build, preset=paper_preset, check=check)
+        AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=build, preset=paper_preset,
+                       presets={"cpu": cpu_preset}, check=check)
     )
 
 

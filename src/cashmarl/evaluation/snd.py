@@ -23,7 +23,7 @@ References:
   CoRL 2025, appendix "Evaluating Behavioral Diversity with SND".
   Bettini, Shankar and Prorok, "System Neural Diversity: Measuring Behavioral Heterogeneity in Multi-Agent
   Learning", JMLR 2024.
-  docs/evaluation.md (definitions), docs/deviations_parts/snd.md (differences from the reference code).
+  docs/evaluation.md (definitions), docs/deviations.md (snd) (differences from the reference code).
 """
 
 from __future__ import annotations
@@ -305,7 +305,7 @@ def independent_pairwise_distances(
       source_batch_size: as in :func:`pairwise_distances`, over observation streams.
 
     References:
-      Bettini et al. (2024) SND; known_bugs.md item 52; docs/deviations_parts/snd.md.
+      Bettini et al. (2024) SND; known_bugs.md item 52; docs/deviations.md (snd).
     """
     _check_options(kind, temperature, "upper")
     _check_batch_size(source_batch_size)

@@ -4,7 +4,7 @@ cover fires whose strength exceeds any single robot's capacity.
 References:
   Fu et al., CoRL 2025, Section "Experiments" (Firefighting) and Appendix "Training on Larger Teams".
   mpe_tasks.md §2 (reference behaviour), known_bugs.md items 1-9, 22-23 (deviations, see
-  docs/deviations_parts/tasks.md).
+  docs/deviations.md (tasks)).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ ferry concrete and lumber from two deposits to a drop-off until both quotas are 
 References:
   Fu et al., CoRL 2025, Section "Experiments" (Mining) and Appendix "Training on Larger Teams".
   mpe_tasks.md §3 (reference behaviour), known_bugs.md items 10-21 (deviations, see
-  docs/deviations_parts/tasks.md).
+  docs/deviations.md (tasks)).
 """
 
 from __future__ import annotations

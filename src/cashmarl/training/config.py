@@ -172,6 +172,7 @@ class AlgorithmEntry:
       config_cls: frozen dataclass of the ``algorithm`` section.
       build: ``build(config: TrainConfig) -> Algorithm`` (see :mod:`cashmarl.training.engine`).
       preset: ``preset(task: str, architecture: str) -> nested dict`` of paper overrides for all sections.
+      presets: further named presets (``--preset NAME``), e.g. DAgger's ``"cpu"``; ``"paper"`` is always ``preset``.
       check: ``check(config: TrainConfig) -> None``; raises ValueError for combinations this algorithm cannot run.
       architectures: architectures this algorithm supports.
     """
@@ -180,6 +181,7 @@ class AlgorithmEntry:
     config_cls: type
     build: Callable[[TrainConfig], Any]
     preset: Callable[[str, str], dict] = lambda task, arch: {}
+    presets: Mapping[str, Callable[[str, str], dict]] = field(default_factory=dict)
     check: Callable[[TrainConfig], None] = lambda config: None
     architectures: tuple[str, ...] = ARCHITECTURES
 
@@ -408,8 +410,9 @@ def build_config(
     architecture: str = "cash",
     overrides: Mapping[str, Any] | None = None,
     preset: bool = True,
+    preset_name: str = "paper",
 ) -> TrainConfig:
-    """Defaults → paper preset for ``algo × task × architecture`` → ``overrides`` (nested dict), then validated.
+    """Defaults → preset ``preset_name`` for ``algo × task × architecture`` → ``overrides`` (nested dict), validated.
 
     Raises:
       ValueError: one line naming the bad key/value and what is allowed.
@@ -421,7 +424,10 @@ def build_config(
     entry = algorithm_entry(algo)
     data: dict = {"task": {"name": task}, "network": {"architecture": architecture}}
     if preset:
-        data = _deep_merge(data, entry.preset(task, architecture))
+        named_presets = {"paper": entry.preset, **entry.presets}
+        if preset_name not in named_presets:
+            raise ValueError(f"unknown preset {preset_name!r} for {algo}; choose one of {', '.join(named_presets)}")
+        data = _deep_merge(data, named_presets[preset_name](task, architecture))
     if overrides:
         data = _deep_merge(data, overrides)
     return from_dict({**data, "algo": algo})
