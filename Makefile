@@ -7,11 +7,12 @@ env:
 quickstart: env
 	.venv/bin/cashmarl quickstart
 
+# Two workers (one per core), each test file on one worker so module-scoped fixtures compile once.
 test: env
-	.venv/bin/python -m pytest -m "not slow"
+	.venv/bin/python -m pytest -m "not slow" -n 2 --dist loadfile
 
 test-all: env
-	.venv/bin/python -m pytest
+	.venv/bin/python -m pytest -n 2 --dist loadfile
 
 bench: env
 	.venv/bin/python benchmarks/env_throughput.py

@@ -68,7 +68,7 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
         description=(
             "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
             "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
-            "--json also writes the numbers (per seed, mean ± std, 95%% bootstrap CI, per team). A team file of "
+            "--json also writes the numbers (per seed, mean ± std, 95% bootstrap CI, per team). A team file of "
             "another team size works for CASH / RNN-EXP / RNN-IMP runs trained with task.neighbours=k."
         ),
     )
@@ -203,7 +203,7 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
         description=(
             "Train the experiment's grid (algorithms x tasks x architectures x seeds) into DIR/runs/, evaluate every "
             "run on training (ID) and test (OOD) teams, and write DIR/<experiment>.md/.csv (mean ± std over seeds "
-            "+ 95%% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
+            "+ 95% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
             f"reused, partial ones resumed. Experiments: {', '.join(grids.EXPERIMENTS)}. Budgets: "
             f"{', '.join(grids.BUDGETS)} (see docs/experiments.md)."
         ),
