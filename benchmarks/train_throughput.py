@@ -1,11 +1,12 @@
 """Training throughput of the engine: env-steps/s (all seeds counted), compile time, achieved GFLOP/s vs this
 machine's sustained matmul rate, peak memory, and a per-phase time split.
 
-Cases live in :data:`CASES` (name -> config builder taking the number of seeds); MAPPO/DAgger add theirs with
-:func:`register_case`. Every (case, seeds) cell runs in its own subprocess so that peak memory (max RSS) is its own.
+Cases live in :data:`CASES`: {qmix, mappo, dagger} x {cash, rnn-exp} on Firefighting at the paper configuration (DAgger:
+the CPU preset). Every (case, seeds) cell runs in its own subprocess so that peak memory (max RSS) is its own.
 
     .venv/bin/python benchmarks/train_throughput.py                       # QMIX x {CASH, RNN-EXP} x {1, 10} seeds
-    .venv/bin/python benchmarks/train_throughput.py --cases qmix-cash --seeds 1 --updates 100
+    .venv/bin/python benchmarks/train_throughput.py --cases mappo-cash mappo-rnn-exp --seeds 1
+    .venv/bin/python benchmarks/train_throughput.py --cases dagger-cash dagger-rnn-exp --seeds 1 3
 
 Reference (JaxMARL CASH code, this 2-core CPU, 400k steps incl. its periodic evaluation): QMIX CASH 1 seed ≈ 2.9k
 env-steps/s after an 83 s compile; 10 vmapped seeds ≈ 3.55k in total after 150 s; RNN-EXP 1 seed ≈ 1.95k after 65 s.
@@ -21,44 +22,56 @@ import resource
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from typing import Callable
 
 REFERENCE = {  # (case, seeds) -> (env-steps/s, compile s) of the reference implementation on this CPU
     ("qmix-cash", 1): (2900, 83),
     ("qmix-cash", 10): (3550, 150),
     ("qmix-rnn-exp", 1): (1950, 65),
+    ("mappo-cash", 1): (2400, 60),  # reference MAPPO CASH, evaluating after every update
+    ("mappo-rnn-exp", 1): (1400, None),  # JaxMARL's MAPPO-RNN (GRU 128)
 }
 
-CASES: dict[str, Callable[[int], object]] = {}
+
+@dataclass(frozen=True)
+class Case:
+    """A benchmark case: ``build(num_seeds) -> TrainConfig`` and its default timing (an update is one DAgger iteration)."""
+
+    build: Callable[[int], object]
+    chunk: int = 25
+    updates: int = 100
 
 
-def register_case(name: str):
+CASES: dict[str, Case] = {}
+
+
+def register_case(name: str, chunk: int = 25, updates: int = 100):
     """Decorator: ``builder(num_seeds) -> TrainConfig`` becomes benchmark case ``name``."""
 
     def register(builder):
-        CASES[name] = builder
+        CASES[name] = Case(builder, chunk, updates)
         return builder
 
     return register
 
 
-def _qmix(arch: str, seeds: int):
+def _paper_config(algo: str, arch: str, seeds: int, preset: str = "paper"):
     from cashmarl.training import config as C
 
-    # Paper configuration: 8 envs x 50 steps per update, batch 32 episodes, CASH 64/32, RNN 128 (presets).
-    return C.build_config("qmix", "firefighting", arch, overrides={
+    # The presets carry the paper configurations: QMIX 8 envs x 50 steps per update, batch 32 episodes, CASH 64/32,
+    # RNN 128; MAPPO 16 envs x 50 steps, 4 epochs x 4 minibatches, CASH 32/16, RNN 128; DAgger (cpu preset) 200
+    # episodes and 100 gradient steps of 64 episodes per iteration.
+    return C.build_config(algo, "firefighting", arch, preset_name=preset, overrides={
         "run": {"num_seeds": seeds, "progress": False, "tensorboard": False},
     })
 
 
-@register_case("qmix-cash")
-def _qmix_cash(seeds: int):
-    return _qmix("cash", seeds)
-
-
-@register_case("qmix-rnn-exp")
-def _qmix_rnn_exp(seeds: int):
-    return _qmix("rnn-exp", seeds)
+for _algo, _chunk, _updates, _preset in (("qmix", 25, 100, "paper"), ("mappo", 5, 20, "paper"),
+                                          ("dagger", 1, 3, "cpu")):
+    for _arch in ("cash", "rnn-exp"):
+        register_case(f"{_algo}-{_arch}", _chunk, _updates)(
+            lambda seeds, algo=_algo, arch=_arch, preset=_preset: _paper_config(algo, arch, seeds, preset))
 
 
 def sustained_matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
@@ -132,7 +145,7 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
 
     from cashmarl.training import engine
 
-    config = CASES[case](seeds)
+    config = CASES[case].build(seeds)
     t0 = time.perf_counter()
     algorithm = engine.build_algorithm(config)
     keys = engine.seed_keys(config.run.seed, seeds)
@@ -207,6 +220,9 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
         "eval_compile_s": eval_compile_s,
         "eval_call_s": eval_s,
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        # DAgger: an update is one iteration of `updates_per_iteration` gradient steps
+        "gradient_steps_per_s": getattr(config.algorithm, "updates_per_iteration", 1) * seeds * timed_chunks * chunk
+        / train_s,
         **phases,
     }
 
@@ -215,13 +231,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cases", nargs="+", default=["qmix-cash", "qmix-rnn-exp"], choices=sorted(CASES))
     parser.add_argument("--seeds", nargs="+", type=int, default=[1, 10])
-    parser.add_argument("--updates", type=int, default=100, help="timed updates per cell (after one warm-up chunk)")
-    parser.add_argument("--chunk", type=int, default=25, help="updates per compiled chunk")
+    parser.add_argument("--updates", type=int, default=None,
+                        help="timed updates per cell after one warm-up chunk (default: the case's; QMIX 100)")
+    parser.add_argument("--chunk", type=int, default=None, help="updates per compiled chunk (default: the case's)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
 
     if args.child:
-        print(json.dumps(measure(args.cases[0], args.seeds[0], args.updates, args.chunk)))
+        case = CASES[args.cases[0]]
+        print(json.dumps(measure(args.cases[0], args.seeds[0], args.updates or case.updates, args.chunk or case.chunk)))
         return 0
 
     peak = sustained_matmul_gflops()
@@ -229,8 +247,9 @@ def main(argv=None) -> int:
     results = []
     for case in args.cases:
         for seeds in args.seeds:
-            cmd = [sys.executable, __file__, "--child", "--cases", case, "--seeds", str(seeds),
-                   "--updates", str(args.updates), "--chunk", str(args.chunk)]
+            cmd = [sys.executable, __file__, "--child", "--cases", case, "--seeds", str(seeds)]
+            cmd += ["--updates", str(args.updates)] if args.updates else []
+            cmd += ["--chunk", str(args.chunk)] if args.chunk else []
             out = subprocess.run(cmd, capture_output=True, text=True)
             if out.returncode != 0:
                 print(f"{case} x {seeds} seeds failed:\n{out.stderr[-2000:]}")
@@ -245,7 +264,7 @@ def main(argv=None) -> int:
     for r in results:
         ref = REFERENCE.get((r["case"], r["seeds"]))
         ratio = f"{r['env_steps_per_s'] / ref[0]:.2f}x" if ref else "-"
-        ref_compile = f"{ref[1]}" if ref else "-"
+        ref_compile = f"{ref[1]}" if ref and ref[1] else "-"
         print(f"{r['case']:<14}{r['seeds']:>6}{r['env_steps_per_s']:>13,.0f}{ratio:>8}{r['compile_s']:>11.1f}"
               f"{ref_compile:>12}{r['mflop_per_env_step']:>11.2f}{r['achieved_gflops']:>9.1f}"
               f"{100 * r['achieved_gflops'] / peak:>7.1f}%{r.get('collect_ms_per_update', float('nan')):>11.1f}"

@@ -14,7 +14,7 @@ Loss per sampled episode (time-major, ``T = 50`` transitions)::
 
 References:
   Rashid et al., "QMIX", ICML 2018; policies_and_algorithms.md §8 (every hyperparameter); known_bugs.md §D
-  (#33–37, what we correct); docs/deviations_parts/qmix.md.
+  (#33–37, what we correct); docs/deviations.md (qmix).
 """
 
 from __future__ import annotations

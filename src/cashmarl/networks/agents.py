@@ -220,7 +220,7 @@ def reference_config(
       num_agents: ``>= 12`` selects the paper's large-team widths (Table "scale-hyperparams"; QMIX and MAPPO only).
       faithful: also reproduce the reference code's network quirks: ``bias_hyper_init="reference"`` (dead bias
         hypernetwork) and, for RNN-ID, 5-wide one-hot IDs (the size of its robot pool). Parameter counts of a
-        faithful configuration equal the reference's. Default: our fixes (docs/deviations_parts/networks.md).
+        faithful configuration equal the reference's. Default: our fixes (docs/deviations.md (networks)).
       **overrides: fields of :class:`AgentNetworkConfig` to change, e.g. ``bias_hyper_init="reference"``.
 
     Returns:
