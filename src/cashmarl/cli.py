@@ -8,6 +8,7 @@ as one line ``cashmarl: error: …`` and exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -152,7 +153,7 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
     names = [("success", "success"), ("fires_extinguished", "fires out"), ("makespan", "makespan"),
              ("team_return", "team return")]
     names = [(k, label) for k, label in names if f"eval_id/{k}" in metrics]
-    header = f"{'teams':<38}" + "".join(f"{label:>18}" for _, label in names)
+    header = f"{'teams':<42}" + "".join(f"{label:>18}" for _, label in names)
     lines = [header, "-" * len(header)]
     rows = [("eval_id", "training teams (ID)"), ("eval_ood", "unseen test teams (OOD)")]
     for prefix, label in rows:
@@ -162,8 +163,13 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
             cells = []
             for key, _ in names:
                 entry = source.get(f"{prefix}/{key}")
-                cells.append(f"{entry['mean']:>10.2f} ± {entry['std']:<5.2f}" if entry else f"{'':>18}")
-            lines.append(f"{(label + tag):<38}" + "".join(cells))
+                if not entry:
+                    cells.append(f"{'':>18}")
+                elif math.isfinite(entry.get("std", math.nan)) and len(entry.get("per_seed", (0, 0))) > 1:
+                    cells.append(f"{entry['mean']:>10.2f} ± {entry['std']:<5.2f}")
+                else:  # one seed: no spread to report
+                    cells.append(f"{entry['mean']:>10.2f}{'':8}")
+            lines.append(f"{(label + tag):<42}" + "".join(cells))
     return "\n".join(lines)
 
 
@@ -212,7 +218,7 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
           f"{config.run.num_seeds} seed(s) -> {args.run_dir}", file=sys.stderr)
     start = time.perf_counter()
     result = engine.train_from_config(config, run_dir=args.run_dir, overwrite=True)
-    before = {k: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0}
+    before = {k: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else math.nan}
               for k, v in result.rows[0].items() if k.startswith("eval_")}
     print(format_eval_table(result.final_eval["metrics"], before=before))
     print(f"wall time {time.perf_counter() - start:.0f} s (compile {result.compile_s:.0f} s); "
