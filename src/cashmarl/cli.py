@@ -103,12 +103,12 @@ def resolve_train_config(args: argparse.Namespace):
             flags.setdefault("task", {})["name"] = args.task
         if args.arch:
             flags.setdefault("network", {})["architecture"] = args.arch
-        return C.apply_overrides(base, C._deep_merge(C._deep_merge(flags, named), overrides))
+        return C.apply_overrides(base, C.deep_merge(C.deep_merge(flags, named), overrides))
     return C.build_config(
         args.algo or "qmix",
         args.task or "firefighting",
         args.arch or "cash",
-        overrides=C._deep_merge(named, overrides),
+        overrides=C.deep_merge(named, overrides),
         preset=not args.no_preset,
         preset_name=args.preset,
     )

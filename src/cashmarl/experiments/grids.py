@@ -20,7 +20,6 @@ References:
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from typing import Any, Mapping
 
 from cashmarl.training import config as config_lib
@@ -279,21 +278,10 @@ def select_cells(experiment: Experiment, budget: str, *, algorithms=None, tasks=
     ]
 
 
-def _merge(base: dict, update: Mapping) -> dict:
-    merged = dict(base)
-    for key, value in update.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
-
-
 def _algorithm_cpu_preset(algo: str, task: str, architecture: str) -> dict:
-    """The algorithm module's ``PRESETS["cpu"]`` (if it ships one) for this setting."""
-    module = importlib.import_module(f"cashmarl.algorithms.{algo}")
-    presets = getattr(module, "PRESETS", {})
-    return dict(presets["cpu"](task, architecture)) if "cpu" in presets else {}
+    """The algorithm's registered ``"cpu"`` preset (``--preset cpu``), if it has one, for this setting."""
+    cpu = config_lib.algorithm_entry(algo).presets.get("cpu")
+    return dict(cpu(task, architecture)) if cpu else {}
 
 
 def _experiment_overrides(experiment: Experiment, cell: Cell, budget: str) -> dict:
@@ -312,10 +300,10 @@ def _experiment_overrides(experiment: Experiment, cell: Cell, budget: str) -> di
     if experiment.num_agents is not None and experiment.num_agents >= 12 and budget != "smoke":
         # The 12-robot runs' widths and learning rates (paper Table "scale-hyperparams").
         widths = config_lib.paper_network_widths(cell.algo, cell.task, cell.variant.architecture, experiment.num_agents)
-        overrides = _merge(overrides, {"network": widths})
+        overrides = config_lib.deep_merge(overrides, {"network": widths})
         lr = _SCALE_LEARNING_RATES[(cell.algo, cell.task)]["cash" if cell.variant.architecture == "cash" else "rnn"]
         lr_keys = {"qmix": {"lr": lr}, "mappo": {"actor_lr": lr, "critic_lr": lr}}[cell.algo]
-        overrides = _merge(overrides, {"algorithm": lr_keys})
+        overrides = config_lib.deep_merge(overrides, {"algorithm": lr_keys})
     return overrides
 
 
@@ -325,15 +313,15 @@ def train_config(cell: Cell, budget: str, *, num_seeds: int | None = None) -> co
     experiment = get_experiment(cell.experiment)
     architecture = cell.variant.architecture
     if budget == "smoke":
-        overrides = _merge(_SMOKE_COMMON, _SMOKE_ALGORITHM[cell.algo])
+        overrides = config_lib.deep_merge(_SMOKE_COMMON, _SMOKE_ALGORITHM[cell.algo])
     elif budget == "cpu":
-        overrides = _merge(_algorithm_cpu_preset(cell.algo, cell.task, architecture), _CPU_COMMON)
-        overrides = _merge(overrides, _CPU_ALGORITHM[cell.algo])
+        overrides = config_lib.deep_merge(_algorithm_cpu_preset(cell.algo, cell.task, architecture), _CPU_COMMON)
+        overrides = config_lib.deep_merge(overrides, _CPU_ALGORITHM[cell.algo])
     else:
         overrides = {"run": {"num_seeds": _PAPER_SEEDS[cell.algo], "eval_episodes": 32}}
-    overrides = _merge(overrides, _experiment_overrides(experiment, cell, budget))
+    overrides = config_lib.deep_merge(overrides, _experiment_overrides(experiment, cell, budget))
     if num_seeds is not None:
         if isinstance(num_seeds, bool) or not isinstance(num_seeds, int) or num_seeds < 1:
             raise ValueError(f"--seeds {num_seeds!r} must be a positive integer")
-        overrides = _merge(overrides, {"run": {"num_seeds": num_seeds}})
+        overrides = config_lib.deep_merge(overrides, {"run": {"num_seeds": num_seeds}})
     return config_lib.build_config(cell.algo, cell.task, architecture, overrides=overrides, preset=True)

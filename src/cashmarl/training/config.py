@@ -356,11 +356,12 @@ def to_dict(config: Any) -> dict:
     return out
 
 
-def _deep_merge(base: dict, update: Mapping) -> dict:
+def deep_merge(base: dict, update: Mapping) -> dict:
+    """``base`` with ``update`` merged in, recursively for nested mappings (neither argument is modified)."""
     merged = dict(base)
     for key, value in update.items():
         if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = _deep_merge(merged[key], value)
+            merged[key] = deep_merge(merged[key], value)
         else:
             merged[key] = value
     return merged
@@ -427,9 +428,9 @@ def build_config(
         named_presets = {"paper": entry.preset, **entry.presets}
         if preset_name not in named_presets:
             raise ValueError(f"unknown preset {preset_name!r} for {algo}; choose one of {', '.join(named_presets)}")
-        data = _deep_merge(data, named_presets[preset_name](task, architecture))
+        data = deep_merge(data, named_presets[preset_name](task, architecture))
     if overrides:
-        data = _deep_merge(data, overrides)
+        data = deep_merge(data, overrides)
     return from_dict({**data, "algo": algo})
 
 
@@ -453,7 +454,7 @@ def from_dict(data: Mapping[str, Any]) -> TrainConfig:
 
 def apply_overrides(config: TrainConfig, overrides: Mapping[str, Any]) -> TrainConfig:
     """``config`` with nested ``overrides`` applied and re-validated."""
-    return from_dict(_deep_merge(to_dict(config) | {"algo": config.algo}, overrides))
+    return from_dict(deep_merge(to_dict(config) | {"algo": config.algo}, overrides))
 
 
 def _check_positive(config: Any, prefix: str, names: tuple[str, ...], allow_zero: tuple[str, ...] = ()) -> None:
