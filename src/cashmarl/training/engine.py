@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cashmarl.io import atomic_write_text
 from cashmarl.training import config as config_lib
 from cashmarl.training import rundir as rundir_lib
 from cashmarl.training.checkpoint import Checkpointer
@@ -391,7 +392,7 @@ def run(
             "metrics": _summary(last_eval),
         }
         if run_paths is not None:
-            rundir_lib.write_text_atomic(run_paths.final_eval_path, json.dumps(final_eval, indent=2) + "\n")
+            atomic_write_text(run_paths.final_eval_path, json.dumps(final_eval, indent=2) + "\n")
     if checkpointer is not None:
         checkpointer.close()
     return RunResult(

@@ -16,7 +16,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from cashmarl.training.rundir import write_text_atomic
+from cashmarl.io import atomic_write_text
 
 # Columns that identify a row; everything else is a metric. "wall_time_s" is the only non-deterministic column.
 INDEX_COLUMNS = ("update", "env_steps", "seed")
@@ -57,7 +57,7 @@ class MetricsLogger:
         if resume_update is not None and self.csv_path.exists():
             self._truncate(resume_update)
         else:
-            write_text_atomic(self.csv_path, ",".join(self.columns) + "\n")
+            atomic_write_text(self.csv_path, ",".join(self.columns) + "\n")
         self._tb = None
         if tensorboard_dir is not None:
             from tensorboardX import SummaryWriter
@@ -76,7 +76,7 @@ class MetricsLogger:
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(header)
         writer.writerows(kept)
-        write_text_atomic(self.csv_path, buffer.getvalue())
+        atomic_write_text(self.csv_path, buffer.getvalue())
 
     def log(self, update: int, env_steps: int, per_seed: Mapping[str, np.ndarray], wall_time_s: float) -> None:
         """Appends one row per seed. ``per_seed[name]`` is ``[num_seeds]``; missing columns are left empty."""

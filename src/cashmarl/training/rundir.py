@@ -16,6 +16,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from cashmarl.io import atomic_write_text
 from cashmarl.training import config as config_lib
 
 
@@ -67,7 +68,7 @@ def create(root: str | os.PathLike, config: config_lib.TrainConfig, overwrite: b
             import shutil
 
             shutil.rmtree(run.tensorboard_dir)
-    write_text_atomic(run.config_path, config_lib.dump_yaml(config))
+    atomic_write_text(run.config_path, config_lib.dump_yaml(config))
     return run
 
 
@@ -77,14 +78,3 @@ def open_existing(root: str | os.PathLike) -> tuple[RunDir, config_lib.TrainConf
     if not run.config_path.exists():
         raise ValueError(f"{run.root} is not a run folder (no config.yaml)")
     return run, config_lib.load_yaml(str(run.config_path))
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Writes ``text`` to ``path`` via a temporary file and an atomic rename (a kill never leaves half a file)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
