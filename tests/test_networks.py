@@ -22,7 +22,7 @@ from cashmarl.networks import (
     scan_gru,
 )
 from cashmarl.networks.critic import CriticConfig
-from cashmarl.networks.hyper import generated_dense
+from cashmarl.networks.hyper import HyperAdapter, generated_dense
 from cashmarl.tasks.base import PolicyInputs
 
 SPEC = InputSpec(obs_dim=6, num_capabilities=2, num_teammates=2, num_agents=3, num_actions=5)
@@ -286,6 +286,33 @@ def test_generated_layer_equals_per_robot_dense_numpy_loop(which, cash, cash_hid
                 static = params["params"]["output"]
                 layer = np.maximum(layer, 0.0) @ np.asarray(static["kernel"]) + np.asarray(static["bias"])
             np.testing.assert_allclose(out[env, robot], layer, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("out_features", [5, 16])
+def test_fused_generated_layer_equals_materialised_kernels_in_value_and_gradient(out_features):
+    """apply_generated contracts features, inputs and the output kernel in one einsum; it must equal building every
+    row's kernel and applying it, in value and in every parameter's gradient."""
+    adapter = HyperAdapter(in_features=16, out_features=out_features, hidden_dim=8)
+    context = normal(20, (3, 4, 11))
+    x = normal(21, (3, 4, 16))
+    params = adapter.init(jax.random.PRNGKey(3), context)
+    # non-zero bias-hypernet output layer so that its gradient path is exercised too
+    params = jax.tree_util.tree_map_with_path(
+        lambda path, v: v + 0.1 if "bias_hypernet" in jax.tree_util.keystr(path) and "output" in
+        jax.tree_util.keystr(path) else v, params)
+    weights = normal(22, (3, 4, out_features))
+
+    def fused(p):
+        return jnp.sum(adapter.apply(p, context, x, method=HyperAdapter.apply_generated) * weights)
+
+    def materialised(p):
+        return jnp.sum(generated_dense(x, *adapter.apply(p, context)) * weights)
+
+    np.testing.assert_allclose(fused(params), materialised(params), rtol=1e-5)
+    grads_fused, grads_materialised = jax.grad(fused)(params), jax.grad(materialised)(params)
+    for a, b in zip(jax.tree.leaves(grads_fused), jax.tree.leaves(grads_materialised)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+    assert any(np.abs(np.asarray(g)).max() > 0 for g in jax.tree.leaves(grads_fused))
 
 
 def test_generated_dense_matches_loop():

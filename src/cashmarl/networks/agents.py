@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 
 from cashmarl.networks.gru import GRU, gru_recurrence, reset_carry, scan_gru
-from cashmarl.networks.hyper import HyperAdapter, generated_dense
+from cashmarl.networks.hyper import HyperAdapter
 from cashmarl.tasks.base import PolicyInputs
 
 
@@ -307,8 +307,7 @@ class _AgentModel(nn.Module):
     def decode(self, hidden_state, context):
         config = self.config
         if config.architecture is Architecture.CASH:
-            kernel, bias = self.adapter(context)
-            generated = generated_dense(hidden_state, kernel, bias)
+            generated = self.adapter.apply_generated(context, hidden_state)  # = generated_dense(h, *adapter(context))
             if config.generated_layer == "output":
                 return generated
             return self.output(nn.relu(generated))
@@ -357,10 +356,10 @@ class AgentNetwork:
                 )
         self.encoder_input_dim = _encoder_input_dim(inputs_kind, spec, self.id_dim)
         self.model = _AgentModel(config, self.encoder_input_dim, spec.num_actions)
-        # Where unroll runs the decoder (same numbers either way). On CPU, decoding step by step inside the scan
-        # measured ~1.5x faster for QMIX CASH (T=50, 32 episodes; the per-step working set stays in cache); on
-        # accelerators decoding all steps at once after the scan keeps the sequential loop to the GRU recurrence.
-        self.decode_in_scan = jax.default_backend() == "cpu"
+        # Where unroll runs the decoder (same numbers either way, tested). After the scan, for all steps at once,
+        # keeps the sequential loop to the GRU recurrence: on this 2-core CPU MAPPO CASH's update (generated hidden
+        # layer) took 65 ms instead of 110 ms, and QMIX's update was unchanged (83 vs 83 ms).
+        self.decode_in_scan = False
 
     # ----------------------------------------------------------------------------------------------- parameters
     def init(self, key: jax.Array):
