@@ -39,12 +39,14 @@ PAPER = {
 STEPS_PER_UPDATE = 16 * 50
 
 
-def config_for(task, architecture, timesteps, seeds, eval_episodes, seed, chunk_updates=0):
+def config_for(task, architecture, timesteps, seeds, eval_episodes, seed, chunk_updates=0,
+               train_teams="train-reference"):
     return build_config(
         "mappo",
         task,
         architecture,
         overrides={
+            "task": {"train_teams": train_teams},
             "run": {
                 "total_timesteps": int(timesteps),
                 "num_seeds": seeds,
@@ -83,6 +85,9 @@ def main(argv=None):
     parser.add_argument("--minutes", type=float, default=None, help="wall-clock budget for all runs together")
     parser.add_argument("--eval-episodes", type=int, default=32)
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
+    parser.add_argument("--train-teams", default="train-reference",
+                        help="training teams: train-reference (the paper code's, whose ID column Table 1 reports; "
+                             "default) or train (the whole pool; caps Firefighting ID near 0.5)")
     args = parser.parse_args(argv)
     if (args.timesteps is None) == (args.minutes is None):
         parser.error("give exactly one of --timesteps and --minutes")
@@ -101,7 +106,8 @@ def main(argv=None):
         else:
             timesteps = int(args.timesteps)
         timesteps = max(STEPS_PER_UPDATE, timesteps // STEPS_PER_UPDATE * STEPS_PER_UPDATE)
-        config = config_for(task, arch, timesteps, args.seeds, args.eval_episodes, args.seed)
+        config = config_for(task, arch, timesteps, args.seeds, args.eval_episodes, args.seed,
+                            train_teams=args.train_teams)
         result = engine.train_from_config(config)
         metrics = result.final_eval["metrics"]
         id_s, ood_s = metrics["eval_id/success"], metrics["eval_ood/success"]

@@ -26,10 +26,12 @@ PAPER = {
 }
 
 
-def cell_config(task: str, arch: str, timesteps: int, seeds: int, seeds_per_program: int):
+def cell_config(task: str, arch: str, timesteps: int, seeds: int, seeds_per_program: int,
+                train_teams: str = "train-reference"):
     from cashmarl.training import config as C
 
     return C.build_config("qmix", task, arch, overrides={
+        "task": {"train_teams": train_teams},
         "algorithm": {"epsilon_anneal_transitions": max(1, int(0.25 * timesteps))},
         "run": {"total_timesteps": timesteps, "num_seeds": seeds, "seeds_per_program": seeds_per_program,
                 "eval_interval": max(timesteps // 4, 1), "checkpoint_interval": 0, "progress": False,
@@ -45,6 +47,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--seeds-per-program", type=int, default=0, help="0 = all seeds vmapped together")
     parser.add_argument("--out", default="runs/learning_qmix", help="folder for the runs and results.json")
+    parser.add_argument("--train-teams", default="train-reference",
+                        help="training teams: train-reference (the paper code's, whose ID column Table 1 reports; "
+                             "default) or train (the whole pool; caps Firefighting ID near 0.5)")
     args = parser.parse_args(argv)
 
     from cashmarl.training import engine
@@ -53,7 +58,7 @@ def main(argv=None) -> int:
     results = []
     for task in args.tasks:
         for arch in args.archs:
-            config = cell_config(task, arch, args.timesteps, args.seeds, args.seeds_per_program)
+            config = cell_config(task, arch, args.timesteps, args.seeds, args.seeds_per_program, args.train_teams)
             start = time.perf_counter()
             result = engine.train_from_config(config, run_dir=out / f"{task}-{arch}", overwrite=True)
             metrics = result.final_eval["metrics"]

@@ -1,6 +1,11 @@
 """Training throughput of the engine: env-steps/s (all seeds counted), compile time, achieved GFLOP/s vs this
 machine's sustained matmul rate, peak memory, and a per-phase time split.
 
+Two rates to hold the achieved GFLOP/s against: ``% peak`` uses the sustained 1024^3 matmul rate; ``% shape`` uses the
+rate this CPU reaches on the update's own matmul shapes (each ``dot_general`` of the update timed alone in a compiled
+chain and weighted by how often it runs: :func:`shape_matched_matmul_gflops`). 100% of the latter means the update
+runs as fast as its matmuls alone would at those shapes.
+
 Cases live in :data:`CASES`: {qmix, mappo, dagger} x {cash, rnn-exp} on Firefighting at the paper configuration (DAgger:
 the CPU preset). Every (case, seeds) cell runs in its own subprocess so that peak memory (max RSS) is its own.
 
@@ -131,6 +136,79 @@ def matmul_flops(fn, *args) -> float:
     return count(jax.make_jaxpr(fn)(*args).jaxpr)
 
 
+def _dot_shapes(fn, *args) -> dict:
+    """Every ``dot_general`` of ``fn(*args)``'s jaxpr: ``{(lhs shape, rhs shape, dimension numbers): times run}``
+    (scan bodies times their length, the larger ``cond`` branch), as :func:`matmul_flops` counts them."""
+    import jax
+
+    def collect(jaxpr, times: float, found: dict) -> dict:
+        for eqn in jaxpr.eqns:
+            name = eqn.primitive.name
+            if name == "dot_general":
+                key = (tuple(eqn.invars[0].aval.shape), tuple(eqn.invars[1].aval.shape),
+                       eqn.params["dimension_numbers"])
+                found[key] = found.get(key, 0.0) + times
+            elif name == "scan":
+                collect(eqn.params["jaxpr"].jaxpr, times * eqn.params["length"], found)
+            elif name == "cond":
+                branches = [collect(b.jaxpr, times, {}) for b in eqn.params["branches"]]
+                biggest = max(branches, key=lambda d: sum(_dot_flops(k) * v for k, v in d.items()))
+                for k, v in biggest.items():
+                    found[k] = found.get(k, 0.0) + v
+            else:
+                for param in eqn.params.values():
+                    inner = getattr(param, "jaxpr", None)
+                    if inner is not None:
+                        collect(getattr(inner, "jaxpr", inner), times, found)
+        return found
+
+    return collect(jax.make_jaxpr(fn)(*args).jaxpr, 1.0, {})
+
+
+def _dot_flops(key) -> float:
+    import math
+
+    lhs, _, ((lhs_contract, rhs_contract), (lhs_batch, rhs_batch)) = key
+    free = math.prod(d for i, d in enumerate(lhs) if i not in lhs_contract and i not in lhs_batch)
+    rhs = key[1]
+    rhs_free = math.prod(d for i, d in enumerate(rhs) if i not in rhs_contract and i not in rhs_batch)
+    return 2.0 * math.prod(lhs[d] for d in lhs_batch) * free * rhs_free * math.prod(lhs[d] for d in lhs_contract)
+
+
+def shape_matched_matmul_gflops(fn, *args, min_seconds: float = 0.02) -> float:
+    """The matmul rate this CPU reaches on *the model's own* matmul shapes: every ``dot_general`` of ``fn`` timed
+    alone (a chain of them inside one compiled loop, so per-op dispatch counts as it does in training), weighted by
+    how often it runs. A run at 100% of this rate would spend its whole time in matmuls of these shapes."""
+    import jax
+    import jax.numpy as jnp
+
+    total_flops, total_seconds = 0.0, 0.0
+    for key, times in _dot_shapes(fn, *args).items():
+        lhs_shape, rhs_shape, dims = key
+        lhs = jax.random.normal(jax.random.PRNGKey(1), lhs_shape, jnp.float32)
+        rhs = jax.random.normal(jax.random.PRNGKey(2), rhs_shape, jnp.float32)
+
+        def chain(lhs, rhs, repeats):
+            def body(carry, _):
+                out = jax.lax.dot_general(lhs * carry, rhs, dims)
+                return 1.0 + 1e-12 * out.reshape(-1)[0], None  # a data dependency: no hoisting, no overlap
+            return jax.lax.scan(body, jnp.float32(1.0), None, length=repeats)[0]
+
+        repeats = 16
+        while True:
+            program = jax.jit(chain, static_argnums=2)
+            program(lhs, rhs, repeats).block_until_ready()
+            t0 = time.perf_counter()
+            program(lhs, rhs, repeats).block_until_ready()
+            seconds = time.perf_counter() - t0
+            if seconds >= min_seconds or repeats >= 4096:
+                break
+            repeats *= 4
+        total_flops += times * _dot_flops(key)
+        total_seconds += times * seconds / repeats
+    return total_flops / total_seconds / 1e9
+
+
 def _flops(compiled) -> float:
     analysis = compiled.cost_analysis()
     if isinstance(analysis, (list, tuple)):
@@ -158,6 +236,7 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
     compile_s = time.perf_counter() - t0
     one_state = jax.tree.map(lambda x: x[0], states)
     flops_per_update = matmul_flops(lambda s: algorithm.update(s)[0], one_state)  # per seed, counted from the jaxpr
+    shape_rate = shape_matched_matmul_gflops(lambda s: algorithm.update(s)[0], one_state)
     xla_flops_per_update = _flops(program) / chunk / seeds  # XLA's count (loop bodies once) for reference
 
     # Warm up past the replay warm-up (the first updates skip learning) so timed chunks do the full work.
@@ -217,6 +296,7 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
         "mflop_per_env_step": flops_per_update / algorithm.env_steps_per_update / 1e6,
         "xla_mflop_per_env_step": xla_flops_per_update / algorithm.env_steps_per_update / 1e6,
         "achieved_gflops": gflops,
+        "shape_matched_gflops": shape_rate,
         "eval_compile_s": eval_compile_s,
         "eval_call_s": eval_s,
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -258,7 +338,8 @@ def main(argv=None) -> int:
             results.append(result)
             print(json.dumps(result))
     header = (f"{'case':<14}{'seeds':>6}{'env-steps/s':>13}{'vs ref':>8}{'compile s':>11}{'ref compile':>12}"
-              f"{'MFLOP/step':>11}{'GFLOP/s':>9}{'% peak':>8}{'collect ms':>11}{'learn ms':>10}{'peak MiB':>10}")
+              f"{'MFLOP/step':>11}{'GFLOP/s':>9}{'% peak':>8}{'shape GF':>9}{'% shape':>8}{'collect ms':>11}"
+              f"{'learn ms':>10}{'peak MiB':>10}")
     print(header)
     print("-" * len(header))
     for r in results:
@@ -267,7 +348,9 @@ def main(argv=None) -> int:
         ref_compile = f"{ref[1]}" if ref and ref[1] else "-"
         print(f"{r['case']:<14}{r['seeds']:>6}{r['env_steps_per_s']:>13,.0f}{ratio:>8}{r['compile_s']:>11.1f}"
               f"{ref_compile:>12}{r['mflop_per_env_step']:>11.2f}{r['achieved_gflops']:>9.1f}"
-              f"{100 * r['achieved_gflops'] / peak:>7.1f}%{r.get('collect_ms_per_update', float('nan')):>11.1f}"
+              f"{100 * r['achieved_gflops'] / peak:>7.1f}%{r['shape_matched_gflops']:>9.1f}"
+              f"{100 * r['achieved_gflops'] / r['shape_matched_gflops']:>7.0f}%"
+              f"{r.get('collect_ms_per_update', float('nan')):>11.1f}"
               f"{r.get('learn_ms_per_update', float('nan')):>10.1f}{r['peak_rss_mib']:>10.0f}")
     return 0
 

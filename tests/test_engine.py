@@ -136,6 +136,27 @@ def test_seed_results_do_not_depend_on_program_grouping(toy, uninterrupted):
     )
 
 
+def test_stop_metric_ends_the_run_at_the_first_evaluation_that_reaches_it(toy, uninterrupted, tmp_path):
+    config, algorithm = toy
+    rows = uninterrupted[0].rows
+    evaluated = [(r["update"], float(np.mean(r["eval_id/success"]))) for r in rows if "eval_id/success" in r]
+    # a threshold first reached at a later evaluation (not the start, not the end)
+    threshold = (evaluated[1][1] + evaluated[2][1]) / 2
+    assert evaluated[1][1] < threshold <= evaluated[2][1]
+    stop_config = C.apply_overrides(config, {"run": {"stop_metric": "eval_id/success", "stop_at": threshold}})
+    result = engine.run(algorithm, stop_config, run_dir=tmp_path / "stop")
+    assert result.updates_done == evaluated[2][0] < uninterrupted[0].updates_done
+    final = json.loads((tmp_path / "stop" / "final_eval.json").read_text())
+    assert final["reached_stop_at"] is True and final["update"] == evaluated[2][0]
+    assert final["metrics"]["eval_id/success"]["mean"] == pytest.approx(evaluated[2][1], rel=1e-6)
+    never = C.apply_overrides(config, {"run": {"stop_metric": "eval_id/success", "stop_at": 2.0}})
+    assert engine.run(algorithm, never).final_eval["reached_stop_at"] is False
+    with pytest.raises(ValueError, match="run.stop_metric='eval_ood/fires'.*allowed: eval_id/success"):
+        engine.run(algorithm, C.apply_overrides(config, {"run": {"stop_metric": "eval_ood/fires"}}))
+    with pytest.raises(ValueError, match="must name an evaluation metric"):
+        C.apply_overrides(config, {"run": {"stop_metric": "train/loss"}})
+
+
 def test_checkpoint_errors_are_one_line(toy, tmp_path):
     config, algorithm = toy
     run_dir = tmp_path / "run"

@@ -129,6 +129,12 @@ class RunConfig:
     only at the start and the end."""
     eval_episodes: int = 32
     """Greedy episodes per evaluation, per team set and seed (reference 32)."""
+    stop_metric: str = ""
+    """Stop early at the first evaluation where the mean over seeds of this evaluation metric (e.g.
+    'eval_ood/success') reaches ``stop_at``; '' = always train the whole budget. The learning-rate and exploration
+    schedules still follow ``total_timesteps``; time-to-quality benchmarks use this."""
+    stop_at: float = 1.0
+    """Threshold of ``stop_metric`` (reached when mean >= stop_at)."""
     checkpoint_interval: int = 500_000
     """Checkpoint every this many env transitions (rounded to chunk ends), and always at the end; 0 = end only."""
     keep_checkpoints: int = 2
@@ -497,6 +503,12 @@ def validate(config: TrainConfig) -> None:
         raise ValueError(
             "network.architecture='indv' needs task.team_sampling='fixed-per-seed' (one network per robot cannot "
             "follow a changing team)"
+        )
+    if config.run.stop_metric and not (config.run.stop_metric.startswith(("eval_id/", "eval_ood/"))
+                                       and config.run.eval_interval > 0):
+        raise ValueError(
+            f"run.stop_metric={config.run.stop_metric!r} must name an evaluation metric ('eval_id/...' or "
+            "'eval_ood/...', e.g. 'eval_ood/success') and needs run.eval_interval > 0"
         )
     if config.run.seeds_per_program > config.run.num_seeds:
         raise ValueError(

@@ -264,6 +264,9 @@ def run(
     one_state = jax.tree.map(lambda x: x[0], states[0])
     train_names = sorted(jax.eval_shape(algorithm.update, one_state)[1])
     eval_names = sorted(jax.eval_shape(algorithm.evaluate, one_state, eval_keys[0]))
+    if rc.stop_metric and rc.stop_metric not in eval_names:
+        raise ValueError(f"run.stop_metric={rc.stop_metric!r} is not an evaluation metric of {config.algo} on "
+                         f"{config.task.name}; allowed: {', '.join(eval_names)}")
     # Compiled programs live on the algorithm object, so repeated runs of one algorithm (tests, benchmarks, a
     # resume in the same process) compile once.
     programs: dict = algorithm.__dict__.setdefault("_engine_programs", {})
@@ -326,6 +329,7 @@ def run(
     compile_s = 0.0
     chunks_run = 0
     stopped_early = False
+    reached_target = False
     try:
         while updates_done < num_updates:
             if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
@@ -368,10 +372,19 @@ def run(
                 evaluation = do_eval(updates_done)
                 last_eval = evaluation
             write_row(updates_done, train, evaluation)
-            if is_last or crossed(checkpoint_every):
+            checkpointed = is_last or crossed(checkpoint_every)
+            if checkpointed:
                 save_checkpoint(updates_done)
             steps_per_s = length * steps_per_update * num_seeds / max(chunk_seconds, 1e-9)
             progress.update(length * steps_per_update, steps_per_s, evaluation)
+            if evaluation is not None and rc.stop_metric and float(np.mean(evaluation[rc.stop_metric])) >= rc.stop_at:
+                if not checkpointed:
+                    save_checkpoint(updates_done)  # the stopped run's policy, for cashmarl eval / render
+                if not is_last:
+                    log(f"stopping at {updates_done * steps_per_update:,} env steps: mean {rc.stop_metric} "
+                        f"{float(np.mean(evaluation[rc.stop_metric])):.3f} >= run.stop_at={rc.stop_at}")
+                reached_target = True
+                break
     finally:
         progress.close()
         if logger is not None:
@@ -389,6 +402,8 @@ def run(
             "update": updates_done,
             "env_steps": updates_done * steps_per_update,
             "eval_episodes": rc.eval_episodes,
+            "reached_stop_at": reached_target if rc.stop_metric else None,
+            "wall_s": time.perf_counter() - start_time,
             "metrics": _summary(last_eval),
         }
         if run_paths is not None:
