@@ -3,9 +3,12 @@
 Parameters have exactly the layout, shapes and initialisers of ``flax.linen.GRUCell`` (input kernels ``ir``,
 ``iz``, ``in`` with bias, lecun-normal; recurrent kernels ``hr``, ``hz`` without bias and ``hn`` with bias,
 orthogonal), so parameter counts equal the reference's (``6H^2 + 4H`` for input width H) and a flax ``GRUCell``
-can run on our parameters. The computation is fused for speed: the three input projections are one matmul
-(``[..., I] @ [I, 3H]``) that :func:`scan_gru` callers run for all time steps at once *before* the scan, and the
-three recurrent projections are one matmul per step inside it.
+can run on our parameters. :func:`scan_gru` callers run the input projections for all time steps at once *before*
+the scan, so the loop holds only the recurrent matmuls and the gate arithmetic.
+
+Gates travel as ``(r, z, n)`` tuples of ``[..., H]`` arrays, one matmul per gate, never as one ``[..., 3H]`` array
+sliced inside the loop: on this CPU (XLA, jax 0.10) slicing the minor axis inside a ``lax.scan`` body made a GRU step
+~3x slower (125 vs 44 us per step for 96 rows x 64 units), even though the fused ``[H, 3H]`` matmul is one op.
 
 Reset semantics follow the reference ``ScannedRNN`` (policies_and_algorithms.md §1): when ``reset_t`` is set the
 carry is zeroed *before* step t runs.
@@ -59,57 +62,53 @@ class GRU(nn.Module):
             for name in _RECURRENT_GATES
         }
 
-    def input_gates(self, inputs: jnp.ndarray) -> jnp.ndarray:
-        """``[..., I] -> [..., 3H]``: the r, z, n input projections (with their biases) in one matmul."""
+    def input_gates(self, inputs: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+        """``[..., I] -> (r, z, n)``, each ``[..., H]``: the input projections with their biases."""
         if inputs.shape[-1] != self.input_features:
             raise ValueError(
                 f"GRU input has width {inputs.shape[-1]}; this GRU was built for input_features={self.input_features}"
             )
-        kernel = jnp.concatenate([self.input_params[g]["kernel"] for g in _INPUT_GATES], axis=-1)
-        bias = jnp.concatenate([self.input_params[g]["bias"] for g in _INPUT_GATES], axis=-1)
-        return inputs @ kernel + bias
+        return tuple(inputs @ self.input_params[g]["kernel"] + self.input_params[g]["bias"] for g in _INPUT_GATES)
 
-    def recurrent_weights(self) -> tuple[jnp.ndarray, jnp.ndarray]:
-        """The fused recurrent kernel ``[H, 3H]`` (hr, hz, hn) and the hn bias ``[H]``, for :func:`gru_recurrence`."""
-        kernel = jnp.concatenate([self.recurrent_params[g]["kernel"] for g in _RECURRENT_GATES], axis=-1)
-        return kernel, self.recurrent_params["hn"]["bias"]
+    def recurrent_weights(self) -> tuple[tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], jnp.ndarray]:
+        """The recurrent kernels ``(hr, hz, hn)``, each ``[H, H]``, and the hn bias ``[H]``, for
+        :func:`gru_recurrence`."""
+        kernels = tuple(self.recurrent_params[g]["kernel"] for g in _RECURRENT_GATES)
+        return kernels, self.recurrent_params["hn"]["bias"]
 
     def __call__(self, carry: jnp.ndarray, inputs: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         """One GRU step, ``(carry [..., H], inputs [..., I]) -> (new_carry, new_carry)`` like ``GRUCell``."""
-        kernel, bias = self.recurrent_weights()
-        new_carry = gru_recurrence(kernel, bias, carry, self.input_gates(inputs))
+        kernels, bias = self.recurrent_weights()
+        new_carry = gru_recurrence(kernels, bias, carry, self.input_gates(inputs))
         return new_carry, new_carry
 
 
-def gru_recurrence(
-    recurrent_kernel: jnp.ndarray, recurrent_bias: jnp.ndarray, carry: jnp.ndarray, input_gates: jnp.ndarray
-) -> jnp.ndarray:
+def gru_recurrence(recurrent_kernels, recurrent_bias: jnp.ndarray, carry: jnp.ndarray, input_gates) -> jnp.ndarray:
     """One GRU update from precomputed input gates.
 
     Args:
-      recurrent_kernel: ``[H, 3H]`` shared, or ``[N, H, 3H]`` one per robot (INDV); a per-robot kernel applies to
-        the robot axis ``-2`` of ``carry``.
+      recurrent_kernels: ``(hr, hz, hn)``, each ``[H, H]`` shared or ``[N, H, H]`` one per robot (INDV); a per-robot
+        kernel applies to the robot axis ``-2`` of ``carry``.
       recurrent_bias: ``[H]`` or ``[N, H]``, the bias of the hn projection.
       carry: ``[..., H]`` (``[..., N, H]`` for per-robot kernels).
-      input_gates: ``[..., 3H]``, from :meth:`GRU.input_gates`.
+      input_gates: ``(r, z, n)`` input projections, each ``[..., H]``, from :meth:`GRU.input_gates`.
 
     Returns:
       the new carry, ``[..., H]``.
     """
-    hidden = carry.shape[-1]
-    if recurrent_kernel.ndim == 2:
-        recurrent = carry @ recurrent_kernel
-    else:
-        recurrent = jnp.einsum("...nh,nhg->...ng", carry, recurrent_kernel)
-    input_r, input_z, input_n = jnp.split(input_gates, 3, axis=-1)
-    recurrent_r, recurrent_z, recurrent_n = (
-        recurrent[..., :hidden],
-        recurrent[..., hidden : 2 * hidden],
-        recurrent[..., 2 * hidden :] + recurrent_bias,
-    )
-    reset_gate = jax.nn.sigmoid(input_r + recurrent_r)
-    update_gate = jax.nn.sigmoid(input_z + recurrent_z)
-    candidate = jnp.tanh(input_n + reset_gate * recurrent_n)
+    if len(recurrent_kernels) != 3 or len(input_gates) != 3:
+        raise ValueError("gru_recurrence takes (r, z, n) tuples of recurrent kernels and of input gates")
+
+    def project(kernel):
+        if kernel.ndim == 2:
+            return carry @ kernel
+        return jnp.einsum("...nh,nhg->...ng", carry, kernel)
+
+    kernel_r, kernel_z, kernel_n = recurrent_kernels
+    input_r, input_z, input_n = input_gates
+    reset_gate = jax.nn.sigmoid(input_r + project(kernel_r))
+    update_gate = jax.nn.sigmoid(input_z + project(kernel_z))
+    candidate = jnp.tanh(input_n + reset_gate * (project(kernel_n) + recurrent_bias))
     return (1.0 - update_gate) * candidate + update_gate * carry
 
 
@@ -124,19 +123,13 @@ def reset_carry(carry: jnp.ndarray, resets: jnp.ndarray) -> jnp.ndarray:
     return jnp.where(mask, jnp.zeros_like(carry), carry)
 
 
-def scan_gru(
-    recurrent_kernel: jnp.ndarray,
-    recurrent_bias: jnp.ndarray,
-    carry: jnp.ndarray,
-    input_gates: jnp.ndarray,
-    resets: jnp.ndarray,
-) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """Runs the GRU over time with ``lax.scan``; only the recurrent matmul is inside the loop.
+def scan_gru(recurrent_kernels, recurrent_bias: jnp.ndarray, carry: jnp.ndarray, input_gates, resets: jnp.ndarray):
+    """Runs the GRU over time with ``lax.scan``; only the recurrent matmuls are inside the loop.
 
     Args:
-      recurrent_kernel, recurrent_bias: from :meth:`GRU.recurrent_weights` (see :func:`gru_recurrence`).
+      recurrent_kernels, recurrent_bias: from :meth:`GRU.recurrent_weights` (see :func:`gru_recurrence`).
       carry: ``[..., H]`` the carry before the first step.
-      input_gates: ``[T, ..., 3H]`` input projections of every step.
+      input_gates: ``(r, z, n)`` input projections of every step, each ``[T, ..., H]``.
       resets: ``[T, ...]`` (leading axes of the carry); the carry is zeroed before step t where ``resets[t]``.
 
     Returns:
@@ -145,7 +138,7 @@ def scan_gru(
 
     def step(previous, step_inputs):
         gates, reset = step_inputs
-        new = gru_recurrence(recurrent_kernel, recurrent_bias, reset_carry(previous, reset), gates)
+        new = gru_recurrence(recurrent_kernels, recurrent_bias, reset_carry(previous, reset), gates)
         return new, new
 
-    return jax.lax.scan(step, carry, (input_gates, resets))
+    return jax.lax.scan(step, carry, (tuple(input_gates), resets))
