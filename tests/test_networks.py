@@ -173,6 +173,37 @@ def test_scan_gru_with_resets_matches_numpy_loop(gru):
     np.testing.assert_allclose(final, carry, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.parametrize("per_robot", [False, True])
+def test_scan_gru_hand_written_backward_equals_autodiff(per_robot):
+    """scan_gru's custom VJP against JAX's autodiff of the same forward scan, with resets mid-sequence, cotangents
+    on both outputs, shared and per-robot (INDV) kernels."""
+    from cashmarl.networks.gru import _scan_gru_forward
+
+    time, batch, robots, hidden = 6, 2, 3, 5
+    kernel_shape = (robots, hidden, hidden) if per_robot else (hidden, hidden)
+    kernels = tuple(normal(30 + i, kernel_shape) * 0.5 for i in range(3))
+    bias = normal(33, kernel_shape[:-2] + (hidden,))
+    carry0 = normal(34, (batch, robots, hidden))
+    gates = tuple(normal(35 + i, (time, batch, robots, hidden)) for i in range(3))
+    resets = jnp.asarray(np.array([[1, 0], [0, 0], [1, 0], [0, 1], [1, 1], [0, 0]], bool))
+    w_final, w_all = normal(40, (batch, robots, hidden)), normal(41, (time, batch, robots, hidden))
+
+    def loss(scan, kernels, bias, carry0, gates):
+        final, carries = scan(kernels, bias, carry0, gates, resets)
+        return jnp.sum(w_final * final) + jnp.sum(w_all * jnp.tanh(carries))
+
+    args = (kernels, bias, carry0, gates)
+    ours = jax.grad(lambda *a: loss(scan_gru, *a), argnums=(0, 1, 2, 3))(*args)
+    autodiff = jax.grad(lambda *a: loss(_scan_gru_forward, *a), argnums=(0, 1, 2, 3))(*args)
+    np.testing.assert_allclose(loss(scan_gru, *args), loss(_scan_gru_forward, *args), rtol=1e-6)
+    for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(autodiff)):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+    # env 0 resets before step 0: its initial carry cannot matter; env 1's does
+    np.testing.assert_array_equal(ours[2][0], 0.0)
+    assert np.abs(np.asarray(ours[2][1])).max() > 1e-3
+
+
 # --------------------------------------------------------------------------------------------- step/unroll
 @pytest.mark.parametrize("which,decode_in_scan", [("cash", True), ("cash", False), ("indv", True), ("indv", False)])
 def test_unroll_equals_repeated_steps_with_resets(which, decode_in_scan, cash, baselines):

@@ -126,6 +126,10 @@ def reset_carry(carry: jnp.ndarray, resets: jnp.ndarray) -> jnp.ndarray:
 def scan_gru(recurrent_kernels, recurrent_bias: jnp.ndarray, carry: jnp.ndarray, input_gates, resets: jnp.ndarray):
     """Runs the GRU over time with ``lax.scan``; only the recurrent matmuls are inside the loop.
 
+    The backward pass is hand-written (:func:`_scan_gru_bwd`, equal to autodiff's; tested): its loop carries only the
+    carry's cotangent (three matmuls per step), and every gate cotangent and parameter gradient is computed for all
+    steps at once after it, as a few large ops instead of ~40 small ones per step.
+
     Args:
       recurrent_kernels, recurrent_bias: from :meth:`GRU.recurrent_weights` (see :func:`gru_recurrence`).
       carry: ``[..., H]`` the carry before the first step.
@@ -135,10 +139,81 @@ def scan_gru(recurrent_kernels, recurrent_bias: jnp.ndarray, carry: jnp.ndarray,
     Returns:
       ``(final_carry [..., H], carries [T, ..., H])`` where ``carries[t]`` is the carry after step t.
     """
+    return _scan_gru(tuple(recurrent_kernels), recurrent_bias, carry, tuple(input_gates), resets)
 
+
+def _scan_gru_forward(recurrent_kernels, recurrent_bias, carry, input_gates, resets):
     def step(previous, step_inputs):
         gates, reset = step_inputs
         new = gru_recurrence(recurrent_kernels, recurrent_bias, reset_carry(previous, reset), gates)
         return new, new
 
-    return jax.lax.scan(step, carry, (tuple(input_gates), resets))
+    return jax.lax.scan(step, carry, (input_gates, resets))
+
+
+@jax.custom_vjp
+def _scan_gru(recurrent_kernels, recurrent_bias, carry, input_gates, resets):
+    return _scan_gru_forward(recurrent_kernels, recurrent_bias, carry, input_gates, resets)
+
+
+def _scan_gru_fwd(recurrent_kernels, recurrent_bias, carry, input_gates, resets):
+    final, carries = _scan_gru_forward(recurrent_kernels, recurrent_bias, carry, input_gates, resets)
+    return (final, carries), (recurrent_kernels, recurrent_bias, carry, input_gates, resets, carries)
+
+
+def _project(h, kernel):
+    """``h @ kernel``: shared ``[H, G]`` or per robot ``[N, H, G]`` (robot axis -2 of h)."""
+    return h @ kernel if kernel.ndim == 2 else jnp.einsum("...nh,nhg->...ng", h, kernel)
+
+
+def _project_transposed(d, kernel):
+    """``d @ kernelᵀ`` (the cotangent of :func:`_project`'s input)."""
+    return d @ kernel.T if kernel.ndim == 2 else jnp.einsum("...ng,nhg->...nh", d, kernel)
+
+
+def _kernel_gradient(h, d, kernel):
+    """``Σ hᵀ d`` over every leading axis (time, batch; not the robot axis of a per-robot kernel)."""
+    if kernel.ndim == 2:
+        return h.reshape(-1, h.shape[-1]).T @ d.reshape(-1, d.shape[-1])
+    return jnp.einsum("...nh,...ng->nhg", h, d)
+
+
+def _bias_gradient(d, bias):
+    return d.reshape(-1, d.shape[-1]).sum(0) if bias.ndim == 1 else d.reshape(-1, *bias.shape).sum(0)
+
+
+def _scan_gru_bwd(residuals, cotangents):
+    kernels, bias, carry0, (input_r, input_z, input_n), resets, carries = residuals
+    d_final, d_carries = cotangents
+    kernel_r, kernel_z, kernel_n = kernels
+    time = carries.shape[0]
+    mask = jnp.reshape(resets.astype(bool), resets.shape + (1,) * (carries.ndim - resets.ndim))
+    # Everything that does not recur, for all T at once: the carries before each step and the gate activations.
+    previous = jnp.where(mask, 0.0, jnp.concatenate([carry0[None], carries[:-1]], axis=0))
+    reset_gate = jax.nn.sigmoid(input_r + _project(previous, kernel_r))
+    update_gate = jax.nn.sigmoid(input_z + _project(previous, kernel_z))
+    hidden_n = _project(previous, kernel_n) + bias
+    candidate = jnp.tanh(input_n + reset_gate * hidden_n)
+    # d(pre-activation)/d(new carry), per gate: new = (1 - z) n + z h.
+    coef_n = (1.0 - update_gate) * (1.0 - candidate**2)
+    coef_z = (previous - candidate) * update_gate * (1.0 - update_gate)
+    coef_r = coef_n * hidden_n * reset_gate * (1.0 - reset_gate)
+    coef_hn = coef_n * reset_gate
+    d_carries = d_carries.at[time - 1].add(d_final)
+
+    def step(d_next, xs):
+        d_out, c_r, c_z, c_hn, z, reset = xs
+        d_new = d_out + d_next
+        d_previous = (d_new * z + _project_transposed(d_new * c_r, kernel_r)
+                      + _project_transposed(d_new * c_z, kernel_z) + _project_transposed(d_new * c_hn, kernel_n))
+        return reset_carry(d_previous, reset), d_new
+
+    d_carry0, d_new = jax.lax.scan(
+        step, jnp.zeros_like(carry0), (d_carries, coef_r, coef_z, coef_hn, update_gate, resets), reverse=True
+    )
+    d_r, d_z, d_hn = d_new * coef_r, d_new * coef_z, d_new * coef_hn
+    d_kernels = tuple(_kernel_gradient(previous, d, k) for d, k in ((d_r, kernel_r), (d_z, kernel_z), (d_hn, kernel_n)))
+    return d_kernels, _bias_gradient(d_hn, bias), d_carry0, (d_r, d_z, d_new * coef_n), None
+
+
+_scan_gru.defvjp(_scan_gru_fwd, _scan_gru_bwd)
