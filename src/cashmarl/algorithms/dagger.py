@@ -28,13 +28,12 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Any, Callable, Literal
+from typing import Any, Literal
 
 import chex
 import flashbax as fbx
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 from flax import struct
 
