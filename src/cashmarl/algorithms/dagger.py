@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from cashmarl.training import rollout
+from cashmarl.training import optim, rollout
 
 BETA_SCHEDULES = ("linear", "constant-1")
 LOSSES = ("cross-entropy", "mse")
@@ -336,9 +336,8 @@ class DAgger:
         # Behaviour cloning: every step follows the expert, so the learner's forward pass in collection is skipped.
         self.learner_acts = config.beta_schedule != "constant-1"
         self.buffer = make_buffer(config.buffer_size, config.batch_size)
-        self.optimizer = optax.chain(
-            optax.clip_by_global_norm(config.max_grad_norm),
-            optax.adamw(config.lr, eps=config.adam_eps, weight_decay=config.weight_decay),
+        self.optimizer = optim.clipped(
+            optax.adamw(config.lr, eps=config.adam_eps, weight_decay=config.weight_decay), config.max_grad_norm
         )
         self.greedy = rollout.greedy_policy(network)
         self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, eval_episodes)

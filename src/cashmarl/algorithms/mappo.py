@@ -31,6 +31,7 @@ from cashmarl.algorithms.targets import generalized_advantage_estimates
 from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_agent_network, make_critic
 from cashmarl.tasks.base import PolicyInputs
 from cashmarl.tasks.teams import per_seed_teams
+from cashmarl.training import optim
 from cashmarl.training import rollout as shared_rollout
 from cashmarl.training.config import agent_network_config, paper_network_widths
 
@@ -294,12 +295,10 @@ class MAPPO:
             self.algo.critic_lr, self.num_updates, steps_per_update, self.algo.anneal_lr
         )
         # Separate optimisers, each with its own global-norm clip (reference: one TrainState per network).
-        self.actor_optimiser = optax.chain(
-            optax.clip_by_global_norm(self.algo.max_grad_norm), optax.adam(self.actor_schedule, eps=self.algo.adam_eps)
-        )
-        self.critic_optimiser = optax.chain(
-            optax.clip_by_global_norm(self.algo.max_grad_norm), optax.adam(critic_schedule, eps=self.algo.adam_eps)
-        )
+        self.actor_optimiser = optim.clipped(optax.adam(self.actor_schedule, eps=self.algo.adam_eps),
+                                             self.algo.max_grad_norm)
+        self.critic_optimiser = optim.clipped(optax.adam(critic_schedule, eps=self.algo.adam_eps),
+                                              self.algo.max_grad_norm)
         self.greedy = shared_rollout.greedy_policy(self.actor)  # argmax logits = the categorical's mode
         self._seed_teams = None
         self._init_actor = jax.jit(self.actor.init)
@@ -597,11 +596,12 @@ def check_config(config) -> None:
         value = getattr(algo, name)
         if value < 1:
             raise ValueError(f"algorithm.{name} must be >= 1, got {value}")
-    for name in ("clip_eps", "entropy_coef", "value_coef", "actor_lr", "critic_lr", "adam_eps", "max_grad_norm",
-                 "critic_hidden_dim"):
+    for name in ("clip_eps", "entropy_coef", "value_coef", "actor_lr", "critic_lr", "adam_eps", "critic_hidden_dim"):
         value = getattr(algo, name)
         if value < 0:
             raise ValueError(f"algorithm.{name} must be >= 0, got {value}")
+    if not algo.max_grad_norm > 0:
+        raise ValueError(f"algorithm.max_grad_norm must be > 0, got {algo.max_grad_norm}")
     for name in ("gamma", "gae_lambda"):
         value = getattr(algo, name)
         if not 0.0 <= value <= 1.0:

@@ -35,6 +35,7 @@ from cashmarl.networks.mixer import QMixer
 from cashmarl.tasks.base import PolicyInputs
 from cashmarl.tasks.teams import per_seed_teams
 from cashmarl.training import config as config_lib
+from cashmarl.training import optim
 from cashmarl.training import rollout
 
 
@@ -148,9 +149,8 @@ class QMIX:
         schedule = (
             optax.linear_schedule(qc.lr, 0.0, self.num_updates) if qc.lr_linear_decay else optax.constant_schedule(qc.lr)
         )
-        self.optimizer = optax.chain(
-            optax.clip_by_global_norm(qc.max_grad_norm),
-            optax.adamw(learning_rate=schedule, eps=qc.adam_eps, weight_decay=qc.weight_decay),
+        self.optimizer = optim.clipped(
+            optax.adamw(learning_rate=schedule, eps=qc.adam_eps, weight_decay=qc.weight_decay), qc.max_grad_norm
         )
         # jit (one seed, never vmapped): one compile instead of hundreds of tiny op-by-op kernels per seed.
         self._init_jit = jax.jit(self._init_state)
