@@ -61,14 +61,22 @@ def config_for(task, architecture, timesteps, seeds, eval_episodes, seed, chunk_
     )
 
 
-def probe_steps_per_s(task, architecture, seeds, eval_episodes, seed, probe_updates=10) -> float:
-    """Env-steps/s (all seeds) of a short run, measured after its compile."""
+def probe_steps_per_s(task, architecture, seeds, eval_episodes, seed, probe_updates=20, chunk=5,
+                      train_teams="train-reference") -> float:
+    """Env-steps/s (all seeds) of training alone: a short run whose metrics.csv times every chunk; the first chunk
+    (compile) and the start-up (init, evaluation compile) are left out."""
+    import tempfile
+
+    from cashmarl.training.logging import read_metrics
+
     config = config_for(task, architecture, probe_updates * STEPS_PER_UPDATE, seeds, eval_episodes, seed,
-                        chunk_updates=probe_updates)
-    start = time.perf_counter()
-    result = engine.train_from_config(config)
-    seconds = time.perf_counter() - start - result.compile_s
-    return probe_updates * STEPS_PER_UPDATE * seeds / max(seconds, 1e-6)
+                        chunk_updates=chunk, train_teams=train_teams)
+    with tempfile.TemporaryDirectory() as folder:
+        engine.train_from_config(config, run_dir=Path(folder) / "probe")
+        rows = read_metrics(Path(folder) / "probe" / "metrics.csv")
+    times = sorted({(int(r["update"]), float(r["wall_time_s"])) for r in rows if int(r["update"]) > 0})
+    (first_update, first_time), (last_update, last_time) = times[0], times[-1]
+    return (last_update - first_update) * STEPS_PER_UPDATE * seeds / max(last_time - first_time, 1e-6)
 
 
 def fmt(mean, std):
@@ -99,7 +107,8 @@ def main(argv=None):
     for task, arch in runs:
         start = time.perf_counter()
         if args.minutes is not None:
-            rate = probe_steps_per_s(task, arch, args.seeds, args.eval_episodes, args.seed)
+            rate = probe_steps_per_s(task, arch, args.seeds, args.eval_episodes, args.seed,
+                                     train_teams=args.train_teams)
             remaining = args.minutes * 60 / len(runs) - (time.perf_counter() - start)
             # keep ~25% for compile and evaluation of the real run
             timesteps = max(STEPS_PER_UPDATE, int(0.75 * remaining * rate / args.seeds))

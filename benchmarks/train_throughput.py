@@ -72,7 +72,7 @@ def _paper_config(algo: str, arch: str, seeds: int, preset: str = "paper"):
     })
 
 
-for _algo, _chunk, _updates, _preset in (("qmix", 25, 100, "paper"), ("mappo", 5, 20, "paper"),
+for _algo, _chunk, _updates, _preset in (("qmix", 25, 100, "paper"), ("mappo", 5, 60, "paper"),
                                           ("dagger", 1, 3, "cpu")):
     for _arch in ("cash", "rnn-exp"):
         register_case(f"{_algo}-{_arch}", _chunk, _updates)(
@@ -243,11 +243,17 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
     states, metrics = program(states)
     jax.block_until_ready(metrics)
     timed_chunks = max(1, updates // chunk)
-    t0 = time.perf_counter()
+    chunk_seconds = []
     for _ in range(timed_chunks):
+        t0 = time.perf_counter()
         states, metrics = program(states)
-    jax.block_until_ready(metrics)
-    train_s = time.perf_counter() - t0
+        jax.block_until_ready(metrics)
+        chunk_seconds.append(time.perf_counter() - t0)
+    # The median chunk: robust to the bursts of interference this shared machine shows (the mean is reported too).
+    import statistics
+
+    train_s = statistics.median(chunk_seconds) * timed_chunks
+    mean_steps_per_s = timed_chunks * chunk * algorithm.env_steps_per_update * seeds / sum(chunk_seconds)
     env_steps = timed_chunks * chunk * algorithm.env_steps_per_update * seeds
 
     # Per-phase split (QMIX): collection alone vs one full update, each as its own compiled scan.
@@ -291,6 +297,7 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
         "case": case,
         "seeds": seeds,
         "env_steps_per_s": steps_per_s,
+        "env_steps_per_s_mean": mean_steps_per_s,
         "compile_s": compile_s,
         "init_s": init_s,
         "mflop_per_env_step": flops_per_update / algorithm.env_steps_per_update / 1e6,
