@@ -46,6 +46,7 @@ def main(argv=None) -> int:
     parser.add_argument("--timesteps", type=float, default=None,
                         help="budget per run (LR and exploration schedules follow it); default the paper's")
     parser.add_argument("--seeds", type=int, default=3, help="independent one-seed runs")
+    parser.add_argument("--first-seed", type=int, default=0, help="run.seed of the first run (then +1, +2, ...)")
     parser.add_argument("--eval-interval", type=int, default=250_000)
     parser.add_argument("--eval-episodes", type=int, default=128, help="per team set (a 0.67 needs a tight estimate)")
     parser.add_argument("--train-teams", default="train-reference")
@@ -60,7 +61,7 @@ def main(argv=None) -> int:
     timesteps = int(args.timesteps or BUDGET[args.algo])
     overrides = C.parse_overrides(args.overrides)
     rows = []
-    for seed in range(args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         config = C.build_config(args.algo, args.task, args.arch, overrides=C.deep_merge({
             "task": {"train_teams": args.train_teams},
             "run": {"total_timesteps": timesteps, "num_seeds": 1, "seed": seed, "eval_interval": args.eval_interval,
