@@ -102,43 +102,10 @@ def sustained_matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
     return 2 * size**3 * repeats / best / 1e9
 
 
-def matmul_flops(fn, *args) -> float:
-    """Model FLOPs of ``fn(*args)``: 2·M·N·K of every ``dot_general`` in its jaxpr, with ``scan`` bodies multiplied by
-    their length (XLA's cost analysis counts a loop body once, whatever its trip count) and the larger branch of a
-    ``cond``. Elementwise work is not counted, so this is the number to hold against a matmul rate."""
-    import math
-
-    import jax
-
-    def count(jaxpr) -> float:
-        total = 0.0
-        for eqn in jaxpr.eqns:
-            name = eqn.primitive.name
-            if name == "dot_general":
-                (lhs_contract, _), (lhs_batch, _) = eqn.params["dimension_numbers"]
-                lhs, rhs = (v.aval.shape for v in eqn.invars)
-                out = eqn.outvars[0].aval.shape
-                contracted = math.prod(lhs[d] for d in lhs_contract)
-                total += 2.0 * math.prod(out) * contracted
-            elif name == "scan":
-                total += eqn.params["length"] * count(eqn.params["jaxpr"].jaxpr)
-            elif name == "cond":
-                total += max(count(branch.jaxpr) for branch in eqn.params["branches"])
-            elif name == "while":
-                total += count(eqn.params["body_jaxpr"].jaxpr)  # unknown trip count: once
-            else:
-                for param in eqn.params.values():
-                    inner = getattr(param, "jaxpr", None)
-                    if inner is not None:
-                        total += count(getattr(inner, "jaxpr", inner))
-        return total
-
-    return count(jax.make_jaxpr(fn)(*args).jaxpr)
-
-
-def _dot_shapes(fn, *args) -> dict:
-    """Every ``dot_general`` of ``fn(*args)``'s jaxpr: ``{(lhs shape, rhs shape, dimension numbers): times run}``
-    (scan bodies times their length, the larger ``cond`` branch), as :func:`matmul_flops` counts them."""
+def dot_shapes(fn, *args) -> dict:
+    """Every ``dot_general`` of ``fn(*args)``'s jaxpr: ``{(lhs shape, rhs shape, dimension numbers): times run}``,
+    with ``scan`` bodies counted times their length (XLA's cost analysis counts a loop body once, whatever its trip
+    count), the larger branch of a ``cond`` and a ``while`` body once (unknown trip count)."""
     import jax
 
     def collect(jaxpr, times: float, found: dict) -> dict:
@@ -152,7 +119,7 @@ def _dot_shapes(fn, *args) -> dict:
                 collect(eqn.params["jaxpr"].jaxpr, times * eqn.params["length"], found)
             elif name == "cond":
                 branches = [collect(b.jaxpr, times, {}) for b in eqn.params["branches"]]
-                biggest = max(branches, key=lambda d: sum(_dot_flops(k) * v for k, v in d.items()))
+                biggest = max(branches, key=matmul_flops)
                 for k, v in biggest.items():
                     found[k] = found.get(k, 0.0) + v
             else:
@@ -165,6 +132,12 @@ def _dot_shapes(fn, *args) -> dict:
     return collect(jax.make_jaxpr(fn)(*args).jaxpr, 1.0, {})
 
 
+def matmul_flops(dots: dict) -> float:
+    """Model FLOPs of :func:`dot_shapes`' matmuls: 2·M·N·K each, times how often it runs. Elementwise work is not
+    counted, so this is the number to hold against a matmul rate."""
+    return sum(_dot_flops(key) * times for key, times in dots.items())
+
+
 def _dot_flops(key) -> float:
     import math
 
@@ -175,15 +148,15 @@ def _dot_flops(key) -> float:
     return 2.0 * math.prod(lhs[d] for d in lhs_batch) * free * rhs_free * math.prod(lhs[d] for d in lhs_contract)
 
 
-def shape_matched_matmul_gflops(fn, *args, min_seconds: float = 0.02) -> float:
-    """The matmul rate this CPU reaches on *the model's own* matmul shapes: every ``dot_general`` of ``fn`` timed
+def shape_matched_matmul_gflops(dots: dict, min_seconds: float = 0.02) -> float:
+    """The matmul rate this CPU reaches on *the model's own* matmul shapes: every ``dot_general`` of ``dots`` timed
     alone (a chain of them inside one compiled loop, so per-op dispatch counts as it does in training), weighted by
     how often it runs. A run at 100% of this rate would spend its whole time in matmuls of these shapes."""
     import jax
     import jax.numpy as jnp
 
     total_flops, total_seconds = 0.0, 0.0
-    for key, times in _dot_shapes(fn, *args).items():
+    for key, times in dots.items():
         lhs_shape, rhs_shape, dims = key
         lhs = jax.random.normal(jax.random.PRNGKey(1), lhs_shape, jnp.float32)
         rhs = jax.random.normal(jax.random.PRNGKey(2), rhs_shape, jnp.float32)
@@ -235,8 +208,9 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
     program = engine._chunk_program(algorithm, chunk).lower(states).compile()
     compile_s = time.perf_counter() - t0
     one_state = jax.tree.map(lambda x: x[0], states)
-    flops_per_update = matmul_flops(lambda s: algorithm.update(s)[0], one_state)  # per seed, counted from the jaxpr
-    shape_rate = shape_matched_matmul_gflops(lambda s: algorithm.update(s)[0], one_state)
+    dots = dot_shapes(lambda s: algorithm.update(s)[0], one_state)  # per seed, from the jaxpr
+    flops_per_update = matmul_flops(dots)
+    shape_rate = shape_matched_matmul_gflops(dots)
     xla_flops_per_update = _flops(program) / chunk / seeds  # XLA's count (loop bodies once) for reference
 
     # Warm up past the replay warm-up (the first updates skip learning) so timed chunks do the full work.

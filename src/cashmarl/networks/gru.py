@@ -98,17 +98,11 @@ def gru_recurrence(recurrent_kernels, recurrent_bias: jnp.ndarray, carry: jnp.nd
     """
     if len(recurrent_kernels) != 3 or len(input_gates) != 3:
         raise ValueError("gru_recurrence takes (r, z, n) tuples of recurrent kernels and of input gates")
-
-    def project(kernel):
-        if kernel.ndim == 2:
-            return carry @ kernel
-        return jnp.einsum("...nh,nhg->...ng", carry, kernel)
-
     kernel_r, kernel_z, kernel_n = recurrent_kernels
     input_r, input_z, input_n = input_gates
-    reset_gate = jax.nn.sigmoid(input_r + project(kernel_r))
-    update_gate = jax.nn.sigmoid(input_z + project(kernel_z))
-    candidate = jnp.tanh(input_n + reset_gate * (project(kernel_n) + recurrent_bias))
+    reset_gate = jax.nn.sigmoid(input_r + _project(carry, kernel_r))
+    update_gate = jax.nn.sigmoid(input_z + _project(carry, kernel_z))
+    candidate = jnp.tanh(input_n + reset_gate * (_project(carry, kernel_n) + recurrent_bias))
     return (1.0 - update_gate) * candidate + update_gate * carry
 
 

@@ -377,12 +377,14 @@ def run(
                 save_checkpoint(updates_done)
             steps_per_s = length * steps_per_update * num_seeds / max(chunk_seconds, 1e-9)
             progress.update(length * steps_per_update, steps_per_s, evaluation)
-            if evaluation is not None and rc.stop_metric and float(np.mean(evaluation[rc.stop_metric])) >= rc.stop_at:
+            stop_value = (float(np.mean(evaluation[rc.stop_metric]))
+                          if evaluation is not None and rc.stop_metric else None)
+            if stop_value is not None and stop_value >= rc.stop_at:
                 if not checkpointed:
                     save_checkpoint(updates_done)  # the stopped run's policy, for cashmarl eval / render
                 if not is_last:
                     log(f"stopping at {updates_done * steps_per_update:,} env steps: mean {rc.stop_metric} "
-                        f"{float(np.mean(evaluation[rc.stop_metric])):.3f} >= run.stop_at={rc.stop_at}")
+                        f"{stop_value:.3f} >= run.stop_at={rc.stop_at}")
                 reached_target = True
                 break
     finally:
