@@ -106,7 +106,8 @@ def test_builtin_files_are_package_data():
 
 @pytest.mark.parametrize("call,needle", [
     (lambda: T.builtin_teams("soccer", "train"), "'soccer'"),
-    (lambda: T.builtin_teams("mining", "validation"), "'validation'"),
+    (lambda: T.builtin_teams("mining", "holdout"), "'holdout'"),
+    (lambda: T.builtin_teams("mining", "validation", 12), "validation"),
     (lambda: T.builtin_teams("mining", "train", 3), "num_agents=3"),
 ])
 def test_builtin_bad_arguments(call, needle):

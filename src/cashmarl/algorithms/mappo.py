@@ -32,6 +32,7 @@ from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_
 from cashmarl.tasks.base import PolicyInputs
 from cashmarl.tasks.teams import per_seed_teams
 from cashmarl.training import optim
+from cashmarl.training.normalisation import RunningMeanStd
 from cashmarl.training import rollout as shared_rollout
 from cashmarl.training.config import agent_network_config, paper_network_widths
 
@@ -74,6 +75,10 @@ class MAPPOConfig:
     """Global gradient-norm clip of each optimiser (paper 0.5)."""
     normalise_advantages: bool = True
     """Normalise advantages to zero mean / unit std per minibatch (reference)."""
+    value_normalisation: bool = False
+    """Train the critic on value targets standardised by their running mean / std and de-standardise its outputs
+    for GAE (MAPPO's value normalisation; the reference has none). Off in the paper preset, on in the cpu preset
+    (docs/learning.md)."""
     critic_hidden_dim: int = 0
     """Critic width (encoder, GRU, hidden layer); 0 = the actor's hidden_dim, as in the reference runs (CASH 32,
     RNNs 128; known_bugs.md #29)."""
@@ -158,6 +163,18 @@ def annealed_learning_rate(
     return schedule
 
 
+def value_diagnostics(values: jnp.ndarray, targets: jnp.ndarray, advantages: jnp.ndarray) -> dict:
+    """How well the critic tracks its targets, in return units (docs/learning.md reads these per seed).
+
+    ``explained_variance`` = ``1 − Var(G − V) / Var(G)`` (1: perfect, 0: no better than a constant, < 0: worse);
+    ``target_mean`` / ``target_std`` of the value targets ``G``; ``advantage_std`` before normalisation.
+    """
+    target_var = targets.var()
+    explained = 1.0 - (targets - values).var() / jnp.maximum(target_var, 1e-8)
+    return {"explained_variance": explained, "target_mean": targets.mean(), "target_std": jnp.sqrt(target_var),
+            "advantage_std": advantages.std()}
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Minibatching
 
@@ -216,6 +233,7 @@ class MAPPOState:
     episode_start: jax.Array  # [E] the next step starts an episode (carries are zeroed before it)
     episode_return: jax.Array  # [E] team return (sum over robots and steps) of the running episode
     team: jax.Array  # [N, m] this seed's fixed team (team_sampling='fixed-per-seed'), else unused zeros
+    value_norm: RunningMeanStd  # running statistics of the value targets (identity unless value_normalisation)
     key: jax.Array
     update: jax.Array  # int32 number of updates done
 
@@ -229,7 +247,7 @@ class Transition:
     resets: jax.Array  # [E] this step started an episode
     actions: jax.Array  # [E, N]
     log_probs: jax.Array  # [E, N] log pi_old(a)
-    values: jax.Array  # [E] V_old(s)
+    values: jax.Array  # [E] V_old(s), as the critic outputs it (standardised when value_normalisation)
     rewards: jax.Array  # [E, N] individual rewards (reference: no team sum)
     dones: jax.Array  # [E] the episode ended with this step
     team_return: jax.Array  # [E] the episode's team return so far (complete where dones)
@@ -354,6 +372,7 @@ class MAPPO:
             episode_start=jnp.ones((E,), bool),
             episode_return=jnp.zeros((E,), jnp.float32),
             team=team,
+            value_norm=RunningMeanStd.create(),
             key=key,
             update=jnp.zeros((), jnp.int32),
         )
@@ -382,7 +401,8 @@ class MAPPO:
         is ``rollout_length / max_steps`` complete episodes (no reset computed per step, no bootstrap needed).
         ``windows_cross_episodes``: the envs auto-reset and run on across windows; carries travel with them.
 
-        Returns ``(state after the window, transitions [T, E, ...], bootstrap value [E])``.
+        Returns ``(state after the window, transitions [T, E, ...], bootstrap value [E])``; values are the critic's
+        outputs (standardised when ``value_normalisation``).
         """
         env, E = self.env, self.algo.num_envs
         cross = self.algo.windows_cross_episodes
@@ -484,14 +504,25 @@ class MAPPO:
         window_start = {"actor": state.actor_carry, "critic": state.critic_carry}
         state, transitions, last_value = self.collect(state)
         shape = transitions.rewards.shape  # [T, E, N]
+        normalise_values = self.algo.value_normalisation
+        values = state.value_norm.denormalise(transitions.values) if normalise_values else transitions.values
+        if normalise_values and self.algo.windows_cross_episodes:  # whole-episode windows bootstrap with 0
+            last_value = state.value_norm.denormalise(last_value)
         advantages, targets = generalized_advantage_estimates(
             transitions.rewards,
-            jnp.broadcast_to(transitions.values[..., None], shape),
+            jnp.broadcast_to(values[..., None], shape),
             jnp.broadcast_to(transitions.dones[..., None], shape),
             jnp.broadcast_to(last_value[:, None], shape[1:]),
             self.algo.gamma,
             self.algo.gae_lambda,
         )
+        raw_targets = targets
+        value_norm = state.value_norm
+        if normalise_values:
+            # The critic regresses on targets standardised by the statistics including this window (MAPPO's
+            # ValueNorm); its old outputs stay as they were, for the value clip.
+            value_norm = value_norm.update(targets)
+            targets = value_norm.normalise(targets)
         batch = {
             "inputs": transitions.inputs,
             "world_state": transitions.world_state,
@@ -527,12 +558,14 @@ class MAPPO:
         actor_params, critic_params, actor_opt, critic_opt = train
         metrics = {name: value.mean() for name, value in loss_metrics.items()}
         metrics["actor_lr"] = self.actor_schedule(state.update * self.algo.update_epochs * self.algo.num_minibatches)
+        metrics.update(value_diagnostics(jnp.broadcast_to(values[..., None], shape), raw_targets, advantages))
         metrics.update(self._episode_metrics(transitions))
         state = state.replace(
             actor_params=actor_params,
             critic_params=critic_params,
             actor_opt_state=actor_opt,
             critic_opt_state=critic_opt,
+            value_norm=value_norm,
             key=key,
             update=state.update + 1,
         )

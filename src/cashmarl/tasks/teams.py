@@ -74,6 +74,9 @@ SPLITS: dict[str, str] = {
     "ood": "test",
     "out-of-distribution": "test",
     "train-reference": "train-reference",
+    # Fresh draws of the test-team generator (cashmarl.tasks.generators), for choosing hyperparameters without
+    # looking at the paper's test table; 3-robot Firefighting and 4-robot Mining only.
+    "validation": "validation",
 }
 
 _FILE_KEYS = ("task", "split", "description", "capabilities", "team_size", "pool", "teams")
@@ -505,7 +508,11 @@ def builtin_team_file(task: str, split: str, num_agents: int | None = None):
     if not isinstance(split, str) or split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; allowed: {', '.join(SPLITS)}")
     stored = "train" if SPLITS[split] == "train-reference" else SPLITS[split]
-    return importlib.resources.files("cashmarl.tasks").joinpath("data", f"{task}_{num_agents}_{stored}.yaml")
+    resource = importlib.resources.files("cashmarl.tasks").joinpath("data", f"{task}_{num_agents}_{stored}.yaml")
+    if not resource.is_file():
+        raise ValueError(f"no built-in {task} {split!r} teams for num_agents={num_agents}; the validation split "
+                         f"exists for {', '.join(f'{t} ({n})' for t, n in DEFAULT_NUM_AGENTS.items())} only")
+    return resource
 
 
 def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamSet:

@@ -1,0 +1,92 @@
+"""Ablation over seeds: the same cell trained with several named variants, every seed reported.
+
+Each variant is a name and a list of config overrides; all its seeds share one compiled program (seeds vmapped).
+Success is measured greedily on the training teams (ID) and on *validation* teams (``teams="validation"``: fresh
+draws of the paper's test-team generator), never on the paper's test table, which stays the final
+out-of-distribution check. Every result is appended as one JSON line to ``--out`` (the rows of docs/learning.md).
+
+    .venv/bin/python benchmarks/ablation.py --algo mappo --task mining --seeds 5 --timesteps 320000 \\
+        --variant paper= --variant vnorm=algorithm.value_normalisation=true
+    .venv/bin/python benchmarks/ablation.py --preset cpu --variant cpu=          # the cpu preset as it is
+
+A variant is ``NAME=KEY=VALUE,KEY=VALUE`` (``NAME=`` for no overrides).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from cashmarl.training import config as C  # noqa: E402
+from cashmarl.training import engine  # noqa: E402
+
+
+def parse_variant(text: str) -> tuple[str, dict]:
+    name, _, rest = text.partition("=")
+    if not name:
+        raise SystemExit(f"--variant {text!r}: expected NAME=KEY=VALUE,... (NAME= for none)")
+    pairs = [p for p in rest.split(",") if p]
+    return name, C.parse_overrides(pairs)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", default="mappo")
+    parser.add_argument("--task", default="mining")
+    parser.add_argument("--arch", default="cash")
+    parser.add_argument("--preset", default="paper")
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=float, default=320_000)
+    parser.add_argument("--train-teams", default="train")
+    parser.add_argument("--eval-teams", default="validation", help="the OOD-like set (default: validation teams)")
+    parser.add_argument("--eval-episodes", type=int, default=64)
+    parser.add_argument("--evals", type=int, default=4, help="evaluations during training (curve points)")
+    parser.add_argument("--variant", action="append", default=[], help="NAME=KEY=VALUE,... (repeatable)")
+    parser.add_argument("--out", default="runs/ablation/results.jsonl")
+    args = parser.parse_args(argv)
+
+    variants = [parse_variant(v) for v in (args.variant or ["default="])]
+    timesteps = int(args.timesteps)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    for name, overrides in variants:
+        run = {"total_timesteps": timesteps, "num_seeds": args.seeds, "seeds_per_program": args.seeds,
+               "seed": args.first_seed, "eval_interval": max(1, timesteps // args.evals),
+               "eval_episodes": args.eval_episodes, "checkpoint_interval": 0, "progress": False,
+               "tensorboard": False}
+        base = {"task": {"train_teams": args.train_teams, "test_teams": args.eval_teams}, "run": run}
+        config = C.build_config(args.algo, args.task, args.arch, overrides=C.deep_merge(base, overrides),
+                                preset_name=args.preset)
+        start = time.perf_counter()
+        result = engine.train_from_config(config, run_dir=out.parent / f"{args.algo}-{args.task}-{args.arch}-{name}",
+                                          overwrite=True)
+        wall = time.perf_counter() - start
+        metrics = result.final_eval["metrics"]
+        ids = np.asarray(metrics["eval_id/success"]["per_seed"])
+        oods = np.asarray(metrics["eval_ood/success"]["per_seed"])
+        curves = {key: [float(np.mean(row[key])) for row in result.rows if key in row]
+                  for key in ("eval_id/success", "eval_ood/success")}
+        record = {"algo": args.algo, "task": args.task, "arch": args.arch, "preset": args.preset, "variant": name,
+                  "overrides": overrides, "timesteps": timesteps, "seeds": list(range(args.first_seed,
+                                                                                       args.first_seed + args.seeds)),
+                  "id": ids.round(3).tolist(), "val": oods.round(3).tolist(), "wall_s": round(wall, 1),
+                  "compile_s": round(result.compile_s, 1), "curves": curves, "eval_teams": args.eval_teams}
+        with out.open("a") as handle:
+            handle.write(json.dumps(record) + "\n")
+        print(f"{name:>24}: ID {ids.mean():.2f} ± {ids.std(ddof=1) if ids.size > 1 else 0:.2f}  "
+              f"val {oods.mean():.2f} ± {oods.std(ddof=1) if oods.size > 1 else 0:.2f}  min ID {ids.min():.2f} "
+              f"min val {oods.min():.2f}  per seed ID {ids.round(2).tolist()} val {oods.round(2).tolist()}  "
+              f"({wall:.0f} s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
