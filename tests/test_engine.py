@@ -156,6 +156,24 @@ def test_stop_metric_ends_the_run_at_the_first_evaluation_that_reaches_it(toy, u
         C.apply_overrides(config, {"run": {"stop_metric": "train/loss"}})
 
 
+def test_time_limit_stops_at_the_first_chunk_end_with_an_evaluation_and_a_checkpoint(toy, tmp_path):
+    config, algorithm = toy
+    limited = C.apply_overrides(config, {"run": {"time_limit_s": 1e-9}})  # over as soon as the first chunk ends
+    result = engine.run(algorithm, limited, run_dir=tmp_path / "limited")
+    assert result.updates_done == 5 and not result.stopped_early  # one chunk of 5; eval_interval would be 10
+    final = json.loads((tmp_path / "limited" / "final_eval.json").read_text())
+    assert final["hit_time_limit"] is True and final["update"] == 5
+    evaluated = [r for r in result.rows if "eval_id/success" in r]
+    assert [r["update"] for r in evaluated] == [0, 5]
+    assert final["metrics"]["eval_id/success"]["per_seed"] == pytest.approx(
+        np.asarray(evaluated[-1]["eval_id/success"]).tolist())
+    assert (tmp_path / "limited" / "checkpoints" / "5").is_dir()
+    unlimited = engine.run(algorithm, config)
+    assert unlimited.final_eval["hit_time_limit"] is False and unlimited.updates_done == 40
+    with pytest.raises(ValueError, match="time_limit_s"):
+        C.apply_overrides(config, {"run": {"time_limit_s": -1.0}})
+
+
 def test_checkpoint_errors_are_one_line(toy, tmp_path):
     config, algorithm = toy
     run_dir = tmp_path / "run"

@@ -69,7 +69,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override any config field, e.g. --set algorithm.lr=0.001 (repeatable)")
     parser.add_argument("--preset", default="paper",
-                        help="named preset of the algorithm: paper (default); dagger also has cpu")
+                        help="named preset of the algorithm: paper (default, the paper's settings) or cpu (what docs/learning.md chose for a CPU budget)")
     parser.add_argument("--no-preset", action="store_true", help="start from library defaults, not the paper preset")
     parser.add_argument("--resume", default=None, metavar="RUN_DIR",
                         help="continue a killed run from its newest checkpoint (no other config options)")
@@ -175,7 +175,7 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
 
 # -------------------------------------------------------------------------------------------------- quickstart
 
-QUICKSTART_TIMESTEPS = 320_000
+QUICKSTART_TIMESTEPS = None  # the cpu preset's budget
 QUICKSTART_CHOICES = {"algo": ("mappo", "qmix"), "task": ("mining", "firefighting")}
 
 
@@ -184,27 +184,42 @@ def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", default="mappo", choices=QUICKSTART_CHOICES["algo"], help="algorithm (default mappo)")
     parser.add_argument("--task", default="mining", choices=QUICKSTART_CHOICES["task"], help="task (default mining)")
     parser.add_argument("--timesteps", type=float, default=QUICKSTART_TIMESTEPS,
-                        help=f"env transitions (default {QUICKSTART_TIMESTEPS:,})")
+                        help="env transitions (default: the cpu preset's, 1M for MAPPO on Mining)")
     parser.add_argument("--seeds", type=int, default=1, help="seeds (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def quickstart_config(timesteps: int = QUICKSTART_TIMESTEPS, seeds: int = 1, progress: bool = True,
+def quickstart_config(timesteps: int | None = QUICKSTART_TIMESTEPS, seeds: int = 1, progress: bool = True,
                       algo: str = "mappo", task: str = "mining"):
-    """A CASH team policy with a short budget that learns within a few CPU minutes, tested on unseen teams.
+    """A CASH team policy that learns within a few CPU minutes, tested on unseen teams.
 
-    Default: MAPPO + CASH on Mining with the paper's MAPPO hyperparameters (its learning rate anneals over the
-    shorter run). With ``algo="qmix"``, ε anneals over the first 25% of the budget instead of 800k transitions (the
-    paper's schedule would explore for the whole short run). Evaluation every 80k steps, no intermediate checkpoints.
+    The algorithm's ``cpu`` preset (docs/learning.md: chosen by seed ablations on training and validation teams) for
+    CASH on ``task``; default MAPPO on Mining, 1M env steps. ``timesteps`` replaces the preset's budget (the learning
+    rate then anneals over it). Evaluation on the paper's unseen test teams with 64 greedy episodes per team set,
+    every 250k steps; no intermediate checkpoints.
     """
     from cashmarl.training import config as C
 
-    run = {"total_timesteps": int(timesteps), "num_seeds": seeds, "eval_interval": 80_000,
-           "eval_episodes": 32, "checkpoint_interval": 0, "progress": progress}
-    overrides: dict = {"run": run}
-    if algo == "qmix":
-        overrides["algorithm"] = {"epsilon_anneal_transitions": max(1, int(0.25 * timesteps))}
-    return C.build_config(algo, task, "cash", overrides=overrides)
+    run = {"num_seeds": seeds, "eval_interval": 250_000, "eval_episodes": 64, "checkpoint_interval": 0,
+           "progress": progress}
+    if timesteps is not None:
+        run["total_timesteps"] = int(timesteps)
+    return C.build_config(algo, task, "cash", preset_name="cpu", overrides={"run": run})
+
+
+def source_revision() -> str:
+    """The git commit of the installed source (``abc1234``, ``+dirty`` with uncommitted changes), or ``unknown``."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return commit + ("+dirty" if dirty else "")
 
 
 @subcommand("quickstart", "train a CASH team policy in a few minutes (MAPPO on Mining by default) and test it on "
@@ -212,17 +227,18 @@ def quickstart_config(timesteps: int = QUICKSTART_TIMESTEPS, seeds: int = 1, pro
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from cashmarl.training import engine
 
-    config = quickstart_config(int(args.timesteps), args.seeds, progress=not args.no_progress, algo=args.algo,
-                               task=args.task)
-    print(f"quickstart: {args.algo.upper()} + CASH on {args.task}, {config.run.total_timesteps:,} env steps, "
-          f"{config.run.num_seeds} seed(s) -> {args.run_dir}", file=sys.stderr)
+    timesteps = None if args.timesteps is None else int(args.timesteps)
+    revision = source_revision()
+    config = quickstart_config(timesteps, args.seeds, progress=not args.no_progress, algo=args.algo, task=args.task)
+    print(f"quickstart: {args.algo.upper()} + CASH on {args.task} (preset cpu), {config.run.total_timesteps:,} env "
+          f"steps, {config.run.num_seeds} seed(s) -> {args.run_dir}; cashmarl {revision}", file=sys.stderr)
     start = time.perf_counter()
     result = engine.train_from_config(config, run_dir=args.run_dir, overwrite=True)
     before = {k: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else math.nan}
               for k, v in result.rows[0].items() if k.startswith("eval_")}
     print(format_eval_table(result.final_eval["metrics"], before=before))
     print(f"wall time {time.perf_counter() - start:.0f} s (compile {result.compile_s:.0f} s); "
-          f"run folder {result.run_dir}")
+          f"run folder {result.run_dir}; cashmarl {revision}")
     return 0
 
 

@@ -622,6 +622,23 @@ def paper_preset(task: str, architecture: str) -> dict:
     return preset
 
 
+# What the seed ablations of docs/learning.md chose for a 2-core CPU (on training and validation teams only);
+# everything not listed is the paper's.
+CPU_ALGORITHM = {"entropy_coef": 0.03}
+CPU_TIMESTEPS = {"mining": 1_000_000, "firefighting": 3_000_000}
+
+
+def cpu_preset(task: str, architecture: str) -> dict:
+    """The paper's MAPPO with what docs/learning.md measured to make every seed learn on a CPU budget: a 3× larger
+    entropy bonus (0.03: at 0.01 the policy's entropy collapses within ~150k steps and a seed can lock into
+    carrying one material only), and a budget of 1M (Mining) / 3M (Firefighting) env steps over which the learning
+    rate anneals. Evaluation every 100k steps with 32 episodes."""
+    preset = paper_preset(task, architecture)
+    preset["algorithm"] = dict(CPU_ALGORITHM)
+    preset["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 100_000, "eval_episodes": 32}
+    return preset
+
+
 def check_config(config) -> None:
     """Rejects MAPPO settings that cannot run, before anything compiles (one-line ValueError)."""
     algo = config.algorithm
@@ -653,7 +670,8 @@ def _register():
     from cashmarl.training.config import AlgorithmEntry, register_algorithm
 
     return register_algorithm(
-        AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=build, preset=paper_preset, check=check_config)
+        AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=build, preset=paper_preset,
+                       presets={"cpu": cpu_preset}, check=check_config)
     )
 
 

@@ -320,6 +320,19 @@ def preset(task: str, architecture: str) -> dict:
     return overrides
 
 
+# QMIX on a CPU budget (docs/learning.md): the paper's hyperparameters with a shorter budget, over which the learning
+# rate decays; ε still anneals over the paper's 800k transitions. Firefighting needs ~2.5M steps before QMIX
+# takes off, Mining ~1M.
+CPU_TIMESTEPS = {"firefighting": 3_000_000, "mining": 1_500_000}
+
+
+def cpu_preset(task: str, architecture: str) -> dict:
+    """The paper's QMIX with a CPU-sized budget (3M Firefighting, 1.5M Mining env steps), evaluation every 250k."""
+    overrides = preset(task, architecture)
+    overrides["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 250_000}
+    return overrides
+
+
 def _check(config: config_lib.TrainConfig) -> None:
     qc: QMIXConfig = config.algorithm
     for name in ("num_envs", "buffer_size", "batch_size", "epsilon_anneal_transitions", "mixer_embed_dim",
@@ -346,5 +359,6 @@ def make_train(config: config_lib.TrainConfig):
 
 
 config_lib.register_algorithm(
-    config_lib.AlgorithmEntry(name="qmix", config_cls=QMIXConfig, build=QMIX, preset=preset, check=_check)
+    config_lib.AlgorithmEntry(name="qmix", config_cls=QMIXConfig, build=QMIX, preset=preset,
+                              presets={"cpu": cpu_preset}, check=_check)
 )

@@ -135,6 +135,10 @@ class RunConfig:
     schedules still follow ``total_timesteps``; time-to-quality benchmarks use this."""
     stop_at: float = 1.0
     """Threshold of ``stop_metric`` (reached when mean >= stop_at)."""
+    time_limit_s: float = 0.0
+    """Stop (with a final evaluation and checkpoint) at the first chunk end after this many seconds of training
+    wall-clock (compile included); 0 = no limit. The schedules still follow ``total_timesteps``. A time limit
+    makes where a run stops depend on the machine's speed, so the same seed may give other numbers elsewhere."""
     checkpoint_interval: int = 500_000
     """Checkpoint every this many env transitions (rounded to chunk ends), and always at the end; 0 = end only."""
     keep_checkpoints: int = 2
@@ -486,8 +490,8 @@ def validate(config: TrainConfig) -> None:
         config.run,
         "run",
         ("total_timesteps", "num_seeds", "seeds_per_program", "chunk_updates", "eval_interval", "eval_episodes",
-         "checkpoint_interval", "keep_checkpoints"),
-        allow_zero=("seeds_per_program", "chunk_updates", "eval_interval", "checkpoint_interval"),
+         "checkpoint_interval", "keep_checkpoints", "time_limit_s"),
+        allow_zero=("seeds_per_program", "chunk_updates", "eval_interval", "checkpoint_interval", "time_limit_s"),
     )
     if config.task.neighbours is not None and config.task.num_agents is not None:
         if config.task.neighbours >= config.task.num_agents:

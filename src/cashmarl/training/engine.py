@@ -330,6 +330,7 @@ def run(
     chunks_run = 0
     stopped_early = False
     reached_target = False
+    hit_time_limit = False
     try:
         while updates_done < num_updates:
             if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
@@ -366,13 +367,14 @@ def run(
                     train[name] = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
 
             is_last = updates_done >= num_updates
+            out_of_time = bool(rc.time_limit_s) and time.perf_counter() - start_time >= rc.time_limit_s
             evaluation = None
             crossed = lambda every: every is not None and (updates_done // every) > ((updates_done - length) // every)
-            if is_last or crossed(eval_every):
+            if is_last or out_of_time or crossed(eval_every):
                 evaluation = do_eval(updates_done)
                 last_eval = evaluation
             write_row(updates_done, train, evaluation)
-            checkpointed = is_last or crossed(checkpoint_every)
+            checkpointed = is_last or out_of_time or crossed(checkpoint_every)
             if checkpointed:
                 save_checkpoint(updates_done)
             steps_per_s = length * steps_per_update * num_seeds / max(chunk_seconds, 1e-9)
@@ -386,6 +388,11 @@ def run(
                     log(f"stopping at {updates_done * steps_per_update:,} env steps: mean {rc.stop_metric} "
                         f"{stop_value:.3f} >= run.stop_at={rc.stop_at}")
                 reached_target = True
+                break
+            if out_of_time and not is_last:
+                log(f"stopping at {updates_done * steps_per_update:,} env steps: run.time_limit_s={rc.time_limit_s:g} "
+                    "reached")
+                hit_time_limit = True
                 break
     finally:
         progress.close()
@@ -405,6 +412,7 @@ def run(
             "env_steps": updates_done * steps_per_update,
             "eval_episodes": rc.eval_episodes,
             "reached_stop_at": reached_target if rc.stop_metric else None,
+            "hit_time_limit": hit_time_limit,
             "wall_s": time.perf_counter() - start_time,
             "metrics": _summary(last_eval),
         }

@@ -1,0 +1,52 @@
+"""The cpu presets: what they change from the paper's, and that each one learns (a learning signal, not a score).
+
+Success-rate and timing targets are benchmark figures (benchmarks/seed_robustness.py, docs/learning.md), not tests.
+"""
+
+import jax
+import numpy as np
+import pytest
+
+from cashmarl.training import engine
+from cashmarl.training.config import build_config
+
+
+@pytest.mark.parametrize("algo", ["qmix", "mappo", "dagger"])
+@pytest.mark.parametrize("task", ["firefighting", "mining"])
+def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(algo, task):
+    paper = build_config(algo, task, "cash")
+    cpu = build_config(algo, task, "cash", preset_name="cpu")
+    assert cpu.run.total_timesteps < paper.run.total_timesteps
+    if algo == "mappo":
+        assert paper.algorithm.entropy_coef == 0.01 and cpu.algorithm.entropy_coef == 0.03
+        assert (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim) == (32, 16)  # the paper's widths
+    if algo == "qmix":
+        assert cpu.algorithm == paper.algorithm  # only the budget differs
+
+
+def test_quickstart_is_the_mappo_cpu_preset_on_mining():
+    from cashmarl.cli import quickstart_config, source_revision
+
+    config = quickstart_config(progress=False)
+    cpu = build_config("mappo", "mining", "cash", preset_name="cpu")
+    assert config.algorithm == cpu.algorithm and config.network == cpu.network
+    assert config.run.total_timesteps == cpu.run.total_timesteps == 1_000_000
+    assert config.task.test_teams == "test"  # the paper's unseen teams are the quickstart's OOD check
+    assert quickstart_config(timesteps=5000, progress=False).run.total_timesteps == 5000
+    assert source_revision()  # a commit hash or 'unknown (...)', printed with the results
+
+
+@pytest.mark.timeout(600)
+def test_mappo_cpu_preset_learns_mining_within_seconds():
+    # 40 updates (32k env steps) of the cpu preset's hyperparameters, full width: the robots learn to pick up and
+    # deliver material, so the training episodes' team return rises well above where it started.
+    config = build_config("mappo", "mining", "cash", preset_name="cpu", overrides={
+        "run": {"total_timesteps": 32_000, "num_seeds": 1, "eval_interval": 0, "progress": False,
+                "tensorboard": False, "eval_episodes": 4}})
+    algorithm = engine.build_algorithm(config)
+    state = algorithm.init(jax.random.PRNGKey(0), seed=0)
+    chunk = jax.jit(lambda s: jax.lax.scan(lambda c, _: algorithm.update(c), s, None, length=20))
+    state, first = chunk(state)
+    state, second = chunk(state)
+    early, late = float(np.mean(first["team_return"][:5])), float(np.mean(second["team_return"][-5:]))
+    assert late > early + 10.0, (early, late)
