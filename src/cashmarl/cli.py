@@ -2,17 +2,21 @@
 
 Subcommands register in :data:`SUBCOMMANDS` as ``(name, help, add_arguments(parser), run(args) -> int)``; the
 evaluation/experiment layers append theirs (``eval``, ``reproduce``, ``render``) the same way. Every bad input ends
-as one line ``cashmarl: error: …`` and exit status 2.
+as one line ``cashmarl: error: …`` and exit status 2 (:mod:`cashmarl.errors`; tracebacks with ``--debug`` or
+``CASHMARL_DEBUG=1``), before any file is written; docs/errors.md lists the handled inputs.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Callable, NamedTuple
+
+from cashmarl import errors
 
 
 class Subcommand(NamedTuple):
@@ -33,6 +37,30 @@ def subcommand(name: str, help: str, add_arguments: Callable[[argparse.ArgumentP
         return run
 
     return register
+
+
+class UsageError(ValueError):
+    """A command line argparse rejects (unknown flag, a value of the wrong type): one line like every error."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse, but a bad command line raises :class:`UsageError` (one line) instead of printing the usage block
+    and exiting; ``--help`` is unchanged. Subparsers inherit the class."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see: {self.prog} --help)")
+
+
+def env_steps(text: str) -> int:
+    """argparse type of ``--timesteps``: a positive whole number of env transitions (``5e6`` allowed)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value.is_integer() and value >= 1):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; give a positive whole number of env steps "
+                                         "(e.g. 5e6)")
+    return int(value)
 
 
 # ------------------------------------------------------------------------------------------------------- train
@@ -63,7 +91,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--arch", default=None, help="architecture: cash, rnn-imp, rnn-exp, rnn-id, indv; default cash")
     parser.add_argument("--seeds", type=int, default=None, help="number of seeds (run.num_seeds)")
     parser.add_argument("--seed", type=int, default=None, help="base seed (run.seed)")
-    parser.add_argument("--timesteps", type=float, default=None, help="env transitions (run.total_timesteps), e.g. 5e6")
+    parser.add_argument("--timesteps", type=env_steps, default=None,
+                        help="env transitions (run.total_timesteps), e.g. 5e6")
     parser.add_argument("--run-dir", default=None, help="run folder; default runs/<algo>-<task>-<arch>-s<seed>")
     parser.add_argument("--config", default=None, help="a config YAML (e.g. another run's config.yaml) as the base")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -89,13 +118,11 @@ def resolve_train_config(args: argparse.Namespace):
     if args.seed is not None:
         named.setdefault("run", {})["seed"] = args.seed
     if args.timesteps is not None:
-        if args.timesteps != int(args.timesteps) or args.timesteps < 1:
-            raise ValueError(f"--timesteps must be a positive whole number, got {args.timesteps}")
-        named.setdefault("run", {})["total_timesteps"] = int(args.timesteps)
+        named.setdefault("run", {})["total_timesteps"] = args.timesteps
     if args.no_progress:
         named.setdefault("run", {})["progress"] = False
     if args.config:
-        base = C.load_yaml(args.config)
+        base = C.load_yaml_file(args.config, what="--config")
         if args.algo and args.algo != base.algo:
             raise ValueError(f"--algo {args.algo} contradicts the config file's algo {base.algo}")
         flags = {}
@@ -127,6 +154,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         if conflicting:
             raise ValueError(f"--resume takes its config from the run folder; drop {', '.join(conflicting)}")
         result = engine.resume(args.resume, progress=False if args.no_progress else None)
+        if result.already_finished:
+            print(f"cashmarl: {result.run_dir} is already finished ({result.final_eval['env_steps']:,} env steps, "
+                  "final_eval.json); nothing to resume", file=sys.stderr)
         _print_final(result)
         return 0
     config = resolve_train_config(args)
@@ -134,9 +164,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(C.dump_yaml(config), end="")
         return 0
     run_dir = args.run_dir or str(Path("runs") / C.run_name(config))
-    print(f"training {config.algo} / {config.task.name} / {config.network.architecture}, "
-          f"{config.run.num_seeds} seed(s), {config.run.total_timesteps:,} env steps -> {run_dir}", file=sys.stderr)
-    result = engine.train_from_config(config, run_dir=run_dir, overwrite=args.overwrite)
+
+    def announce(planned_env_steps: int) -> None:  # after every check, before anything is written
+        print(f"training {config.algo} / {config.task.name} / {config.network.architecture}, "
+              f"{config.run.num_seeds} seed(s), {planned_env_steps:,} env steps -> {run_dir}", file=sys.stderr)
+
+    result = engine.train_from_config(config, run_dir=run_dir, overwrite=args.overwrite, on_start=announce)
     _print_final(result)
     return 0
 
@@ -183,7 +216,7 @@ def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-dir", default="runs/quickstart", help="run folder (default runs/quickstart)")
     parser.add_argument("--algo", default="mappo", choices=QUICKSTART_CHOICES["algo"], help="algorithm (default mappo)")
     parser.add_argument("--task", default="mining", choices=QUICKSTART_CHOICES["task"], help="task (default mining)")
-    parser.add_argument("--timesteps", type=float, default=QUICKSTART_TIMESTEPS,
+    parser.add_argument("--timesteps", type=env_steps, default=QUICKSTART_TIMESTEPS,
                         help=f"env transitions (default {QUICKSTART_TIMESTEPS:,})")
     parser.add_argument("--seeds", type=int, default=1, help="seeds (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -212,12 +245,15 @@ def quickstart_config(timesteps: int = QUICKSTART_TIMESTEPS, seeds: int = 1, pro
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from cashmarl.training import engine
 
-    config = quickstart_config(int(args.timesteps), args.seeds, progress=not args.no_progress, algo=args.algo,
+    config = quickstart_config(args.timesteps, args.seeds, progress=not args.no_progress, algo=args.algo,
                                task=args.task)
-    print(f"quickstart: {args.algo.upper()} + CASH on {args.task}, {config.run.total_timesteps:,} env steps, "
-          f"{config.run.num_seeds} seed(s) -> {args.run_dir}", file=sys.stderr)
+
+    def announce(planned_env_steps: int) -> None:
+        print(f"quickstart: {args.algo.upper()} + CASH on {args.task}, {planned_env_steps:,} env steps, "
+              f"{config.run.num_seeds} seed(s) -> {args.run_dir}", file=sys.stderr)
+
     start = time.perf_counter()
-    result = engine.train_from_config(config, run_dir=args.run_dir, overwrite=True)
+    result = engine.train_from_config(config, run_dir=args.run_dir, overwrite=True, on_start=announce)
     before = {k: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else math.nan}
               for k, v in result.rows[0].items() if k.startswith("eval_")}
     print(format_eval_table(result.final_eval["metrics"], before=before))
@@ -232,10 +268,11 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     import cashmarl
 
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="cashmarl", description="Capability-Aware Shared Hypernetworks (CASH) for heterogeneous robot teams."
     )
     parser.add_argument("--version", action="version", version=f"cashmarl {cashmarl.__version__}")
+    parser.add_argument("--debug", action="store_true", help=DEBUG_HELP)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for entry in SUBCOMMANDS:
         sub = subparsers.add_parser(entry.name, help=entry.help, description=entry.help)
@@ -247,7 +284,12 @@ def build_parser() -> argparse.ArgumentParser:
         for hook in hooks:
             if hasattr(module, hook):
                 getattr(module, hook)(subparsers)
+    for sub in subparsers.choices.values():  # `cashmarl train --debug` as well as `cashmarl --debug train`
+        sub.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=DEBUG_HELP)
     return parser
+
+
+DEBUG_HELP = f"print the traceback with an error (also: environment variable {errors.DEBUG_ENV}=1)"
 
 
 # (module, [add_<name>_parser(subparsers) functions]) of the evaluation/experiment layers.
@@ -257,21 +299,31 @@ EXTERNAL_PARSERS = [
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    run = getattr(args, "_run", None) or getattr(args, "handler", None)
-    if run is None:
-        parser.print_help()
-        return 2
+    """Runs one command line; returns the exit status (0, 2 for any bad input, 1 for a bug, 130 interrupted)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = errors.debug_enabled("--debug" in argv)
+    saved_debug_env = os.environ.get(errors.DEBUG_ENV)
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        debug = errors.debug_enabled(getattr(args, "debug", False))
+        if debug:  # library code (e.g. errors.quiet_libraries) asks the environment
+            os.environ[errors.DEBUG_ENV] = "1"
+        run = getattr(args, "_run", None) or getattr(args, "handler", None)
+        if run is None:
+            parser.print_help()
+            return 2
         return run(args)
-    except ValueError as error:  # config/checkpoint/team problems: one line, no traceback
-        message = str(error).splitlines()[0] if str(error) else type(error).__name__
-        print(f"cashmarl: error: {message}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("cashmarl: interrupted (resume with: cashmarl train --resume <run folder>)", file=sys.stderr)
         return 130
+    except Exception as error:  # noqa: BLE001 - the one error path: one line, traceback only when debugging
+        return errors.report(error, debug=debug)
+    finally:
+        if saved_debug_env is None:
+            os.environ.pop(errors.DEBUG_ENV, None)
+        else:
+            os.environ[errors.DEBUG_ENV] = saved_debug_env
 
 
 if __name__ == "__main__":

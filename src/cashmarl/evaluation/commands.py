@@ -2,17 +2,17 @@
 
 ``cashmarl.cli`` registers them with :func:`add_parsers` (or the three ``add_*_parser`` functions); each parser sets
 ``handler`` to its ``run_*`` function, which returns the process exit status. Bad input (missing run, unreadable team
-file, unknown experiment or budget, unwritable output) prints one line ``cashmarl <command>: error: …`` on stderr,
-returns 2 and writes nothing.
+file, unknown experiment or budget, unwritable output) prints one line ``cashmarl: error: …`` on stderr
+(:func:`cashmarl.errors.report`), returns 2 and writes nothing; outputs and numbers are checked before any work.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from cashmarl.io import write_json_atomic
+from cashmarl import errors
+from cashmarl.io import check_output_file, write_json_atomic
 
 __all__ = [
     "add_parsers",
@@ -25,10 +25,8 @@ __all__ = [
 ]
 
 
-def _fail(command: str, error: Exception) -> int:
-    message = " ".join(str(error).split()) or type(error).__name__
-    print(f"cashmarl {command}: error: {message}", file=sys.stderr)
-    return 2
+def _fail(args, error: Exception) -> int:
+    return errors.report(error, debug=getattr(args, "debug", False))
 
 
 def _list(text: str | None):
@@ -45,16 +43,23 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _check_output_file(path: str, suffix: str | None = None) -> Path:
-    out = Path(path)
-    if suffix is not None and out.suffix.lower() != suffix:
-        raise ValueError(f"output {path!r} must end in {suffix}")
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise ValueError(f"cannot write {path!r}: directory {str(directory)!r} does not exist")
-    if out.is_dir():
-        raise ValueError(f"cannot write {path!r}: it is a directory")
-    return out
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    from cashmarl.evaluation.render import check_fps
+
+    try:
+        return check_fps(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; give a finite number > 0") from None
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -77,7 +82,8 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
                         help="'train', 'test' (default) or a team file (.yaml/.yml/.json, see docs/teams.md)")
     parser.add_argument("--episodes", type=_positive_int, default=32, help="greedy episodes per seed (default 32)")
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
-    parser.add_argument("--update", type=int, default=None, help="evaluate this checkpoint instead of the newest")
+    parser.add_argument("--update", type=_non_negative_int, default=None,
+                        help="evaluate this checkpoint (its update number) instead of the newest")
     parser.add_argument("--json", default=None, metavar="OUT", help="also write the results as JSON to OUT")
     parser.set_defaults(handler=run_eval)
     return parser
@@ -87,7 +93,7 @@ def run_eval(args) -> int:
     from cashmarl.evaluation import evaluate
 
     try:
-        json_path = _check_output_file(args.json, ".json") if args.json else None
+        json_path = check_output_file(args.json, what="--json", suffixes=(".json",)) if args.json else None
         result = evaluate.evaluate_run(args.run, args.teams, episodes=args.episodes, seed=args.seed,
                                        update=args.update)
         summary = result.summary()
@@ -95,8 +101,8 @@ def run_eval(args) -> int:
         if json_path is not None:
             write_json_atomic(json_path, summary)
             print(f"wrote {json_path}")
-    except ValueError as error:
-        return _fail("eval", error)
+    except errors.USER_ERRORS as error:
+        return _fail(args, error)
     return 0
 
 
@@ -123,7 +129,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
                              "'c1,c2;c1,c2;…' (one robot per ';'); default: one drawn with --seed")
     parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     parser.add_argument("--run-seed", type=int, default=0, help="which training seed's policy (default 0)")
-    parser.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    parser.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default 10)")
     parser.add_argument("--out", default="rollout.gif", help="output GIF (default rollout.gif)")
     parser.set_defaults(handler=run_render)
     return parser
@@ -155,7 +161,7 @@ def run_render(args) -> int:
     from cashmarl.evaluation import render
 
     try:
-        out = _check_output_file(args.out, ".gif")
+        out = check_output_file(args.out, what="--out", suffixes=(".gif",))
         if args.policy not in ("learned", "expert"):
             raise ValueError(f"--policy {args.policy!r} is not allowed; choose 'learned' or 'expert'")
         key = jax.random.PRNGKey(args.seed)
@@ -185,8 +191,8 @@ def run_render(args) -> int:
             act, carry = policy.act, policy.initial_carry()
         path = render.render_gif(env, act, carry, team, out, key=key, fps=args.fps, label=label)
         print(f"wrote {path} ({env.max_steps + 1} frames)")
-    except ValueError as error:
-        return _fail("render", error)
+    except errors.USER_ERRORS as error:
+        return _fail(args, error)
     return 0
 
 
@@ -225,8 +231,8 @@ def run_reproduce(args) -> int:
     try:
         result = reproduce(args.experiment, args.budget, args.out, algorithms=_list(args.algos),
                            tasks=_list(args.tasks), variants=_list(args.architectures), seeds=args.seeds)
-    except ValueError as error:
-        return _fail("reproduce", error)
+    except errors.USER_ERRORS as error:
+        return _fail(args, error)
     for path in result.files:
         print(path)
     return 0

@@ -24,6 +24,7 @@ References:
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 from typing import Any, Callable
 
@@ -31,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cashmarl.io import atomic_write
+from cashmarl.io import atomic_write, check_output_file
 
 __all__ = ["EpisodeRecord", "play_episode", "render_episode", "render_gif", "parse_team", "expert_actor"]
 
@@ -200,13 +201,14 @@ def render_episode(env, record: EpisodeRecord, *, label: str = "", dpi: int = 80
 
 
 def _check_out_path(out) -> Path:
-    out = Path(out)
-    if out.suffix.lower() != ".gif":
-        raise ValueError(f"--out {str(out)!r} must end in .gif")
-    directory = out.parent if str(out.parent) else Path(".")
-    if not directory.is_dir():
-        raise ValueError(f"cannot write {str(out)!r}: directory {str(directory)!r} does not exist")
-    return out
+    return check_output_file(out, what="--out", suffixes=(".gif",))
+
+
+def check_fps(fps) -> float:
+    """``fps`` as a float if it is a finite number > 0; else a one-line ValueError (checked before rendering)."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps={fps!r} is not allowed; frames per second must be a finite number > 0")
+    return float(fps)
 
 
 def write_gif(frames: list, out, fps: float = 10.0) -> Path:
@@ -214,8 +216,7 @@ def write_gif(frames: list, out, fps: float = 10.0) -> Path:
     out = _check_out_path(out)
     if not frames:
         raise ValueError("no frames to write")
-    if not fps > 0:
-        raise ValueError(f"fps={fps!r} must be > 0")
+    fps = check_fps(fps)
     palette = [frame.convert("P", palette=1, colors=255) for frame in frames]  # 1 = Image.Palette.ADAPTIVE
 
     def write(handle):
@@ -250,6 +251,7 @@ def parse_team(text: str, env) -> np.ndarray:
 def render_gif(env, act: Actor, initial_carry, team, out, *, key=None, fps: float = 10.0, label: str = "") -> Path:
     """Plays and renders one episode to ``out`` (``.gif``); returns the path. See the module docstring."""
     out = _check_out_path(out)
+    fps = check_fps(fps)
     team = np.asarray(team, np.float32)
     if team.shape != (env.num_agents, env.num_capabilities):
         raise ValueError(

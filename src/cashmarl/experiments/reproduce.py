@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Callable
 
 from cashmarl.experiments import grids
-from cashmarl.io import atomic_write_text, write_json_atomic
+from cashmarl.io import atomic_write_text, check_output_dir, write_json_atomic
 
 __all__ = ["ReproduceResult", "reproduce", "prepare"]
 
@@ -57,10 +57,9 @@ def prepare(experiment: str, budget: str, out, *, algorithms=None, tasks=None, v
     spec = grids.get_experiment(experiment)
     grids.check_budget(budget)
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} exists and is not a directory")
     if not out.exists() and not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise ValueError(f"--out {str(out)!r}: parent directory {str(out.parent)!r} does not exist")
+    check_output_dir(out, what="--out")
     cells = grids.select_cells(spec, budget, algorithms=algorithms, tasks=tasks, variants=variants)
     from cashmarl.training import config as config_lib
 

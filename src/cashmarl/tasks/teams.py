@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from cashmarl.io import atomic_write_text
+from cashmarl.io import atomic_write_text, load_yaml, read_text
 
 __all__ = [
     "CAPABILITY_NAMES",
@@ -399,13 +399,18 @@ def load_teams(source, *, task: str | None = None) -> TeamSet:
         raise ValueError(f"team source must be a path or a mapping, got {type(source).__name__}")
     path = Path(source)
     where = f"team file '{path}'"
+    if path.suffix == "" and not path.is_file():
+        raise ValueError(f"teams {str(source)!r} is neither a built-in team set ({', '.join(SPLITS)}) nor a team "
+                         f"file ending in {', '.join(_EXTENSIONS)}")
     if path.suffix.lower() not in _EXTENSIONS:
         raise _fail(where, f"unsupported extension {path.suffix or '(none)'!r}; allowed: {', '.join(_EXTENSIONS)}")
+    if path.is_dir():
+        raise _fail(where, "is a directory, not a file")
     if not path.is_file():
         raise _fail(where, "file not found")
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path, what="team file")  # binary or unreadable: one line naming the file
     try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        data = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
     except json.JSONDecodeError as error:
         raise _fail(where, f"cannot parse JSON: {error.msg} at line {error.lineno}, column {error.colno}") from None
     except yaml.YAMLError as error:

@@ -23,6 +23,7 @@ import ast
 import importlib
 import importlib.util
 import inspect
+import math
 import textwrap
 import types
 import typing
@@ -30,6 +31,8 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any, Callable, Literal, Mapping
 
 import yaml
+
+from cashmarl import io as cashmarl_io
 
 TASKS = ("firefighting", "mining")
 ARCHITECTURES = ("cash", "rnn-imp", "rnn-exp", "rnn-id", "indv")
@@ -471,8 +474,23 @@ def _check_positive(config: Any, prefix: str, names: tuple[str, ...], allow_zero
             raise ValueError(f"{prefix}.{name} must be {bound}, got {value}")
 
 
+def check_finite(section: Any, prefix: str = "") -> None:
+    """Rejects NaN and ±inf in every float of a config (or section), nested sections and tuples included: walks
+    ``dataclasses.fields``, so a field added to any section is covered without being listed here."""
+    for f in fields(section):
+        value = getattr(section, f.name)
+        key = f"{prefix}.{f.name}" if prefix else f.name
+        if is_dataclass(value):
+            check_finite(value, key)
+            continue
+        for item in value if isinstance(value, tuple) else (value,):
+            if isinstance(item, float) and not math.isfinite(item):
+                raise ValueError(f"{key}={item!r} is not allowed; it must be a finite number")
+
+
 def validate(config: TrainConfig) -> None:
     """Rejects impossible settings with a one-line ValueError (called by every constructor in this module)."""
+    check_finite(config)
     entry = algorithm_entry(config.algo)
     arch = config.network.architecture
     if arch not in entry.architectures:
@@ -528,16 +546,27 @@ def dump_yaml(config: TrainConfig) -> str:
 
 
 def load_yaml(text_or_path: str) -> TrainConfig:
-    """Parses and validates a config YAML (text or a path to a file)."""
-    text = text_or_path
+    """Parses and validates a config YAML (text or a path to a ``.yaml``/``.yml`` file)."""
     if "\n" not in text_or_path and text_or_path.endswith((".yaml", ".yml")):
-        with open(text_or_path) as handle:
-            text = handle.read()
+        return load_yaml_file(text_or_path)
+    return _config_from_yaml_text(text_or_path)
+
+
+def _config_from_yaml_text(text: str) -> TrainConfig:
     try:
-        data = yaml.safe_load(text)
+        data = cashmarl_io.load_yaml(text)
     except yaml.YAMLError as error:
         raise ValueError(f"config YAML does not parse: {str(error).splitlines()[0]}") from None
     return from_dict(data or {})
+
+
+def load_yaml_file(path, what: str = "config file") -> TrainConfig:
+    """Reads, parses and validates a config YAML file; every problem is one line naming ``what`` and the file."""
+    text = cashmarl_io.read_text(path, what=what)
+    try:
+        return _config_from_yaml_text(text)
+    except ValueError as error:
+        raise ValueError(f"{what} {str(path)!r}: {error}") from None
 
 
 def describe_fields(config: TrainConfig | None = None, algo: str = "qmix") -> str:
@@ -575,12 +604,14 @@ __all__ = [
     "available_algorithms",
     "paper_network_widths",
     "build_config",
+    "check_finite",
     "default_config",
     "describe_fields",
     "dump_yaml",
     "field_docs",
     "from_dict",
     "load_yaml",
+    "load_yaml_file",
     "parse_overrides",
     "register_algorithm",
     "run_name",

@@ -77,6 +77,8 @@ class RunResult:
       compile_s: seconds spent compiling the chunk program(s).
       run_dir: the run folder, if any.
       stopped_early: True when ``stop_after_chunks`` cut the run (simulated kill).
+      already_finished: True when :func:`resume` found the run finished and did nothing (``final_eval`` is the
+        folder's ``final_eval.json``; ``states`` is empty).
     """
 
     states: list
@@ -86,6 +88,7 @@ class RunResult:
     compile_s: float = 0.0
     run_dir: Path | None = None
     stopped_early: bool = False
+    already_finished: bool = False
 
 
 def build_algorithm(config: config_lib.TrainConfig) -> Algorithm:
@@ -148,6 +151,15 @@ def _chunk_program(algorithm: Algorithm, length: int) -> Callable:
     return jax.jit(chunk, donate_argnums=0)
 
 
+def _shape_of_one_state(algorithm: Algorithm, key: jax.Array) -> Any:
+    """Shapes and dtypes of seed 0's state (``jax.eval_shape`` of ``init``: nothing runs or compiles), or None when
+    ``init`` cannot be traced (host-side code, e.g. DAgger's expert data collection)."""
+    try:
+        return jax.eval_shape(lambda k: algorithm.init(k, 0), key)
+    except Exception:  # noqa: BLE001 - any tracing failure means: initialise for real instead
+        return None
+
+
 def _summary(per_seed: dict[str, np.ndarray]) -> dict:
     out = {}
     for name, values in per_seed.items():
@@ -197,6 +209,7 @@ def run(
     stop_after_chunks: int | None = None,
     overwrite: bool = False,
     log: Callable[[str], None] | None = None,
+    on_start: Callable[[int], None] | None = None,
 ) -> RunResult:
     """Trains ``config.run.num_seeds`` seeds of ``algorithm``; see the module docstring.
 
@@ -209,13 +222,18 @@ def run(
         simulate a kill).
       overwrite: start afresh in a folder that already holds a run.
       log: where to print one-line notes (compile time, resume point); default stderr when progress is on.
+        Warnings (a rounded-up budget, a damaged checkpoint skipped on resume) go here too, or to stderr.
+      on_start: called with the env steps the run will train once every check has passed and before any file is
+        written (the CLI prints its banner there, so a rejected command prints only its error line).
 
     Returns:
       :class:`RunResult`.
     """
     rc = config.run
+    # `note`: warnings the user must see whatever the progress setting; `log`: progress notes.
+    note = log if log is not None else (lambda message: print(message, file=sys.stderr))
     if log is None:
-        log = (lambda message: print(message, file=sys.stderr)) if rc.progress else (lambda message: None)
+        log = note if rc.progress else (lambda message: None)
     steps_per_update = int(algorithm.env_steps_per_update)
     num_updates = num_updates_for(config, algorithm)
     eval_every = max(1, rc.eval_interval // steps_per_update) if rc.eval_interval else None
@@ -229,7 +247,7 @@ def run(
     keys = seed_keys(rc.seed, num_seeds)
     eval_keys = [jax.random.fold_in(k, _EVAL_STREAM) for k in keys]
 
-    # --- run folder, initial states (host, per seed), checkpoint restore
+    # --- everything that can be wrong with the request, before any file is written or anything is compiled
     run_paths = None
     checkpointer = None
     config_dict = {"algo": config.algo, **config_lib.to_dict(config)}
@@ -241,32 +259,47 @@ def run(
             if not run_paths.config_path.exists():
                 raise ValueError(f"{run_dir} is not a run folder (no config.yaml)")
         else:
-            run_paths = rundir_lib.create(run_dir, config, overwrite=overwrite)
-        checkpointer = Checkpointer(run_paths.checkpoint_dir, keep=rc.keep_checkpoints)
+            rundir_lib.check_can_create(run_dir, overwrite=overwrite)
     elif resume:
         raise ValueError("resume needs a run folder")
+    # Metric columns from shapes: traced, not compiled, and before any state is initialised where init traces.
+    shape_state, states = _shape_of_one_state(algorithm, keys[0]), None
+    if shape_state is None:  # init runs host code: initialise for real (needed anyway) and read the shapes there
+        states = [_stack([algorithm.init(keys[i], i) for i in group]) for group in groups]
+        shape_state = jax.tree.map(lambda x: x[0], states[0])
+    train_names = sorted(jax.eval_shape(algorithm.update, shape_state)[1])
+    eval_names = sorted(jax.eval_shape(algorithm.evaluate, shape_state, eval_keys[0]))
+    if rc.stop_metric and rc.stop_metric not in eval_names:
+        raise ValueError(f"run.stop_metric={rc.stop_metric!r} is not an evaluation metric of {config.algo} on "
+                         f"{config.task.name}; allowed: {', '.join(eval_names)}")
+    if num_updates * steps_per_update != rc.total_timesteps and not resume:
+        note(f"note: run.total_timesteps={rc.total_timesteps:,} is not a whole number of updates of "
+             f"{steps_per_update:,} env steps; training {num_updates * steps_per_update:,} env steps "
+             f"({num_updates:,} updates)")
+    if on_start is not None:
+        on_start(num_updates * steps_per_update)
 
-    states = [_stack([algorithm.init(keys[i], i) for i in group]) for group in groups]
+    # --- run folder, initial states (host, per seed), checkpoint restore
+    if run_dir is not None:
+        if not resume:
+            run_paths = rundir_lib.create(run_dir, config, overwrite=overwrite)
+        checkpointer = Checkpointer(run_paths.checkpoint_dir, keep=rc.keep_checkpoints)
+
+    if states is None:
+        states = [_stack([algorithm.init(keys[i], i) for i in group]) for group in groups]
     updates_done = 0
     if resume and checkpointer.latest_step() is None:
         # Killed before the first checkpoint: starting over reproduces the uninterrupted run exactly.
         log(f"{run_dir} has no checkpoint yet; starting it from the beginning")
         resume = False
     if resume:
-        states, meta = checkpointer.restore(states, checkpoint_config)
+        states, meta = checkpointer.restore(states, checkpoint_config, fallback=True, warn=note)
         updates_done = int(meta["update"])
         log(f"resuming {run_dir} at update {updates_done} ({updates_done * steps_per_update:,} env steps)")
 
     shardings = [_seed_sharding(len(g), rc.shard_seeds) for g in groups]
     states = [jax.device_put(s, sh) if sh is not None else s for s, sh in zip(states, shardings)]
 
-    # --- metric columns (from shapes, before anything runs)
-    one_state = jax.tree.map(lambda x: x[0], states[0])
-    train_names = sorted(jax.eval_shape(algorithm.update, one_state)[1])
-    eval_names = sorted(jax.eval_shape(algorithm.evaluate, one_state, eval_keys[0]))
-    if rc.stop_metric and rc.stop_metric not in eval_names:
-        raise ValueError(f"run.stop_metric={rc.stop_metric!r} is not an evaluation metric of {config.algo} on "
-                         f"{config.task.name}; allowed: {', '.join(eval_names)}")
     # Compiled programs live on the algorithm object, so repeated runs of one algorithm (tests, benchmarks, a
     # resume in the same process) compile once.
     programs: dict = algorithm.__dict__.setdefault("_engine_programs", {})
@@ -434,8 +467,28 @@ def resume(run_dir: str | Path, progress: bool | None = None, **kwargs) -> RunRe
     """Continues the run in ``run_dir`` from its newest checkpoint (``cashmarl train --resume``).
 
     ``progress`` overrides ``run.progress`` (display only; everything else comes from the folder's config.yaml).
+    A finished run (see :func:`finished_eval`) is left as it is: the result has ``already_finished=True``.
     """
-    _, config = rundir_lib.open_existing(run_dir)
+    run_paths, config = rundir_lib.open_existing(run_dir)
+    finished = finished_eval(run_paths, config)
+    if finished is not None:
+        return RunResult(states=[], final_eval=finished, updates_done=int(finished.get("update", 0)),
+                         run_dir=run_paths.root, already_finished=True)
     if progress is not None:
         config = config_lib.apply_overrides(config, {"run": {"progress": progress}})
     return run(build_algorithm(config), config, run_dir=run_dir, resume=True, **kwargs)
+
+
+def finished_eval(run_paths: rundir_lib.RunDir, config: config_lib.TrainConfig) -> dict | None:
+    """The run's ``final_eval.json`` if the run is finished — it trained its whole budget — else None.
+
+    A run stopped early by ``run.stop_metric`` has a final evaluation but not its whole budget: resuming it trains
+    on. An unreadable ``final_eval.json`` counts as absent (resuming re-evaluates the last checkpoint and rewrites it).
+    """
+    try:
+        final = json.loads(run_paths.final_eval_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(final, dict) or not isinstance(final.get("env_steps"), int):
+        return None
+    return final if final["env_steps"] >= config.run.total_timesteps else None

@@ -32,6 +32,14 @@ def _fmt(value) -> str:
     return repr(value)
 
 
+def _seed_mean(values) -> float:
+    """Mean over seeds ignoring NaN; NaN (without numpy's "Mean of empty slice" warning) when every seed is NaN,
+    e.g. a loss before the replay buffer first fills on a tiny run."""
+    values = np.asarray(values, dtype=np.float64)
+    finite = values[~np.isnan(values)]
+    return float(finite.mean()) if finite.size else math.nan
+
+
 class MetricsLogger:
     """Writes ``metrics.csv`` and (optionally) TensorBoard / W&B.
 
@@ -90,10 +98,11 @@ class MetricsLogger:
                 writer.writerow(row)
             handle.flush()
             os.fsync(handle.fileno())
-        means = {name: float(np.nanmean(np.asarray(v, dtype=np.float64))) for name, v in per_seed.items()}
+        means = {name: _seed_mean(v) for name, v in per_seed.items()}
         if self._tb is not None:
             for name, value in means.items():
-                self._tb.add_scalar(name, value, env_steps)
+                if math.isfinite(value):  # no point for a metric not measured yet (tensorboardX warns on NaN)
+                    self._tb.add_scalar(name, value, env_steps)
             self._tb.flush()
         if self._wandb is not None:
             self._wandb.log({**means, "env_steps": env_steps}, step=env_steps)

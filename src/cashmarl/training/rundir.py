@@ -16,7 +16,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from cashmarl.io import atomic_write_text
+from cashmarl.io import atomic_write_text, check_output_dir
 from cashmarl.training import config as config_lib
 
 
@@ -47,15 +47,27 @@ class RunDir:
         return self.root / "final_eval.json"
 
 
+def check_can_create(root: str | os.PathLike, overwrite: bool = False) -> RunDir:
+    """Checks, writing nothing, that :func:`create` can make a run folder at ``root``.
+
+    Raises:
+      ValueError: ``root`` is a file, lies in a folder we cannot write, or already holds a run (resume it with
+        ``--resume``, or pass ``overwrite``).
+    """
+    run = RunDir(Path(root))
+    check_output_dir(run.root, what="run folder")
+    if run.config_path.exists() and not overwrite:
+        raise ValueError(f"{run.root} already holds a run; resume it with --resume {run.root} or choose another folder")
+    return run
+
+
 def create(root: str | os.PathLike, config: config_lib.TrainConfig, overwrite: bool = False) -> RunDir:
     """Creates a fresh run folder and writes its ``config.yaml``.
 
     Raises:
-      ValueError: the folder already holds a run (resume it with ``--resume``, or pass ``overwrite``).
+      ValueError: see :func:`check_can_create`.
     """
-    run = RunDir(Path(root))
-    if run.config_path.exists() and not overwrite:
-        raise ValueError(f"{run.root} already holds a run; resume it with --resume {run.root} or choose another folder")
+    run = check_can_create(root, overwrite=overwrite)
     run.root.mkdir(parents=True, exist_ok=True)
     if overwrite:
         for stale in (run.metrics_path, run.final_eval_path):
@@ -75,6 +87,6 @@ def create(root: str | os.PathLike, config: config_lib.TrainConfig, overwrite: b
 def open_existing(root: str | os.PathLike) -> tuple[RunDir, config_lib.TrainConfig]:
     """Opens a run folder to resume it: returns its paths and its validated config."""
     run = RunDir(Path(root))
-    if not run.config_path.exists():
+    if not run.config_path.is_file():
         raise ValueError(f"{run.root} is not a run folder (no config.yaml)")
-    return run, config_lib.load_yaml(str(run.config_path))
+    return run, config_lib.load_yaml_file(run.config_path)
