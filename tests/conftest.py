@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 import jax
+import pytest
 
 _CACHE_DIR = Path(__file__).resolve().parent.parent / ".pytest_cache" / "jax_compilation_cache"
 _CACHE_DIR.mkdir(parents=True, exist_ok=True)
@@ -20,3 +21,25 @@ _CACHE_DIR.mkdir(parents=True, exist_ok=True)
 jax.config.update("jax_compilation_cache_dir", os.fspath(_CACHE_DIR))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+# One tiny trained QMIX run (2 seeds, one checkpoint), trained once per session for the bad-input catalogue and the
+# damaged-checkpoint tests; the same settings as test_eval_cli's run, so the persistent cache shares its programs.
+# Tests must not modify it: copy it first (shutil.copytree) to damage it.
+TINY_QMIX = {
+    "network": {"hidden_dim": 8, "hyper_hidden_dim": 4},
+    "algorithm": {"num_envs": 4, "buffer_size": 16, "batch_size": 4},
+    "run": {"total_timesteps": 400, "num_seeds": 2, "eval_interval": 0, "eval_episodes": 4, "progress": False,
+            "tensorboard": False, "checkpoint_interval": 0},
+}
+
+
+@pytest.fixture(scope="session")
+def tiny_qmix_run(tmp_path_factory):
+    from cashmarl.training import config as config_lib
+    from cashmarl.training import engine
+
+    root = tmp_path_factory.mktemp("tiny-qmix") / "run"
+    config = config_lib.build_config("qmix", "firefighting", "cash", overrides=TINY_QMIX)
+    engine.train_from_config(config, run_dir=root)
+    return root
