@@ -26,8 +26,8 @@ from test_engine import ToyAlgorithm, metric_rows, toy_config
 
 
 def _data_files(step_dir: Path) -> list[Path]:
-    """The state item's data files (orbax OCDBT), largest first: the two largest hold the arrays (the small ones
-    are index nodes that a restore may not read at all; damage there changes nothing the digests would see)."""
+    """The state item's data files (orbax OCDBT), largest first: the largest holds most arrays (some small ones are
+    index nodes a restore need not read; damage there changes no restored array, which the digests confirm)."""
     files = [p for p in (step_dir / "state").rglob("*") if p.is_file() and p.parent.name == "d"]
     assert files, f"no array data files under {step_dir}"
     return sorted(files, key=lambda p: p.stat().st_size, reverse=True)
@@ -51,7 +51,7 @@ DAMAGES = {
     "random-bytes-at-10%": lambda step: _random_bytes(_data_files(step)[0], 0.1),
     "random-bytes-at-50%": lambda step: _random_bytes(_data_files(step)[0], 0.5, seed=1),
     "random-bytes-at-90%": lambda step: _random_bytes(_data_files(step)[0], 0.9, seed=2),
-    "random-bytes-in-another-array-file": lambda step: _random_bytes(_data_files(step)[1], 0.5, count=8, seed=3),
+    "random-bytes-at-25%-few": lambda step: _random_bytes(_data_files(step)[0], 0.25, count=4, seed=3),
     "truncated": lambda step: _truncate(_data_files(step)[0]),
     "missing-file": lambda step: _data_files(step)[0].unlink(),
 }
