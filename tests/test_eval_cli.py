@@ -144,7 +144,7 @@ def test_bad_input_gives_one_line_and_writes_nothing(saved_run, tmp_path, capsys
         argv += ["--json", str(out)]
     assert _eval(argv + ["--episodes", "2"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("cashmarl eval: error:") and message in err, err
+    assert len(err.splitlines()) == 1 and err.startswith("cashmarl: error:") and message in err, err
     assert not out.exists()
     created = sorted(p.name for p in tmp_path.iterdir())
     assert set(created) - set(before) <= {"bad.yaml", "four.yaml"}  # only the inputs this test wrote

@@ -91,7 +91,7 @@ def test_bad_input_gives_one_line_and_writes_nothing(tmp_path, capsys, argv, mes
     argv = [a.replace("{d}", str(tmp_path)) for a in argv]
     assert _render(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("cashmarl render: error:") and message in err
+    assert len(err.splitlines()) == 1 and err.startswith("cashmarl: error:") and message in err
     assert list(tmp_path.iterdir()) == []
 
 

@@ -95,7 +95,7 @@ def test_bad_input_gives_one_line_and_writes_nothing(tmp_path, capsys, argv, mes
     out = tmp_path / "report"
     assert _reproduce(argv + ["--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("cashmarl reproduce: error:") and message in err, err
+    assert len(err.splitlines()) == 1 and err.startswith("cashmarl: error:") and message in err, err
     assert not out.exists()
 
 
