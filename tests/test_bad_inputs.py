@@ -122,7 +122,7 @@ CLI_CASES = [
     # --- eval
     ("eval-missing-run", lambda r, f, h: ["eval", str(Path(h) / "absent")], "does not exist"),
     ("eval-not-a-run", lambda r, f, h: ["eval", f["a_folder"]], "not a run folder"),
-    ("eval-run-is-file", lambda r, f, h: ["eval", f["a_file"]], "does not exist"),
+    ("eval-run-is-file", lambda r, f, h: ["eval", f["a_file"]], "is a file"),
     ("eval-no-such-update", lambda r, f, h: ["eval", r, "--update", "7"], "no checkpoint 7"),
     ("eval-negative-update", lambda r, f, h: ["eval", r, "--update", "-1"], "--update"),
     ("eval-zero-episodes", lambda r, f, h: ["eval", r, "--episodes", "0"], "--episodes"),
@@ -326,6 +326,14 @@ def _subprocess(argv, **env):
 
 
 @pytest.mark.timeout(300)
+def test_debug_prints_the_traceback_then_the_one_line(capsys):
+    assert cli.main(["--debug", "train", "--timesteps", "inf"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1].startswith("cashmarl: error: argument --timesteps")
+    assert cli.main(["train", "--timesteps", "inf"]) == 2  # and without --debug, again only the line
+    assert "Traceback" not in _one_error_line(capsys.readouterr().err)
+
+
 def test_real_processes_exit_2_with_one_line_and_tracebacks_only_when_debugging(tmp_path):
     result = _subprocess(["train", "--timesteps", "inf", "--run-dir", str(tmp_path / "run")])
     assert result.returncode == 2 and "--timesteps" in _one_error_line(result.stderr)

@@ -283,8 +283,9 @@ def test_engine_trains_vmapped_seeds_checkpoints_and_resumes_exactly(tmp_path):
     ood = run.final_eval["metrics"]["eval_ood/team_return"]["per_seed"]
     assert len(ood) == 2 and ood[0] != ood[1]  # two independent vmapped seeds
     assert "eval_id/makespan" in run.final_eval["metrics"]
-    # Resuming the finished run restores every seed's state from the checkpoint (params, optimiser, FIFO buffer)
-    # and re-evaluates it with the same keys: identical numbers.
+    # Resuming the run from its last checkpoint (final_eval.json removed: a finished run is left alone) restores every
+    # seed's state (params, optimiser, FIFO buffer) and re-evaluates it with the same keys: identical numbers.
+    (tmp_path / "run" / "final_eval.json").unlink()
     resumed = engine.resume(tmp_path / "run")
     assert resumed.final_eval["metrics"] == run.final_eval["metrics"]
     restored, final = resumed.states[0], run.states[0]

@@ -168,6 +168,8 @@ def load_run(run_dir: str | os.PathLike, update: int | None = None) -> TrainedRu
         checkpoint does not match its config.
     """
     root = Path(run_dir)
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"run folder {str(root)!r} is a file, not a run folder")
     if not root.is_dir():
         raise ValueError(f"run folder {str(root)!r} does not exist")
     run_paths, config = rundir_lib.open_existing(root)
@@ -451,6 +453,8 @@ def evaluate_trained(
 
 def _open_config(run_dir) -> config_lib.TrainConfig:
     root = Path(run_dir)
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"run folder {str(root)!r} is a file, not a run folder")
     if not root.is_dir():
         raise ValueError(f"run folder {str(root)!r} does not exist")
     return rundir_lib.open_existing(root)[1]

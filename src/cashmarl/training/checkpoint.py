@@ -141,21 +141,23 @@ class Checkpointer:
         if not fallback:
             return self._restore_step(steps[-1], like_state, config_dict)
         warn = warn or (lambda message: print(message, file=sys.stderr))
-        damaged = []
-        for position, step in enumerate(reversed(steps)):
+        failures: list[DamagedCheckpointError] = []
+        for step in reversed(steps):
             try:
                 restored = self._restore_step(step, like_state, config_dict)
             except DamagedCheckpointError as error:
-                older = steps[-position - 2] if position + 1 < len(steps) else None
-                where = f"falling back to checkpoint {older}" if older is not None else "no older checkpoint"
-                warn(f"cashmarl: warning: {error}; {where}")
-                damaged.append(step)
+                failures.append(error)
                 continue
-            for bad in damaged:
+            for error in failures:
+                warn(f"cashmarl: warning: {error}; set aside in {self.directory.parent / DAMAGED_DIR}, resuming "
+                     f"from checkpoint {step} instead")
+            for bad in steps[len(steps) - len(failures):]:
                 self._set_aside(bad)
             return restored
+        if len(failures) == 1:
+            raise failures[0]
         raise DamagedCheckpointError(
-            f"no intact checkpoint in {self.directory} (all of {', '.join(map(str, steps))} are damaged); start "
+            f"{failures[0]}; the older checkpoints ({', '.join(map(str, steps[:-1]))}) are corrupt too; start "
             "afresh with --overwrite"
         )
 

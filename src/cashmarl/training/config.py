@@ -556,7 +556,10 @@ def _config_from_yaml_text(text: str) -> TrainConfig:
     try:
         data = cashmarl_io.load_yaml(text)
     except yaml.YAMLError as error:
-        raise ValueError(f"config YAML does not parse: {str(error).splitlines()[0]}") from None
+        mark = getattr(error, "problem_mark", None)
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ValueError(f"config YAML does not parse: {problem}{at}") from None
     return from_dict(data or {})
 
 

@@ -275,7 +275,7 @@ def run(
     if num_updates * steps_per_update != rc.total_timesteps and not resume:
         note(f"note: run.total_timesteps={rc.total_timesteps:,} is not a whole number of updates of "
              f"{steps_per_update:,} env steps; training {num_updates * steps_per_update:,} env steps "
-             f"({num_updates:,} updates)")
+             f"({num_updates:,} update{'s' if num_updates != 1 else ''})")
     if on_start is not None:
         on_start(num_updates * steps_per_update)
 
