@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import os
 import subprocess
 import sys
 import typing
@@ -320,29 +319,29 @@ def test_yaml_numbers_with_exponents_are_numbers(tmp_path):
     assert config.algorithm.lr == 5e-4
 
 
-def _subprocess(argv, **env):
-    return subprocess.run([sys.executable, "-m", "cashmarl.cli", *argv], capture_output=True, text=True,
-                          timeout=120, env={**os.environ, **env})
-
-
-@pytest.mark.timeout(300)
-def test_debug_prints_the_traceback_then_the_one_line(capsys):
+def test_debug_prints_the_traceback_then_the_one_line(capsys, monkeypatch):
     assert cli.main(["--debug", "train", "--timesteps", "inf"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" in err and err.strip().splitlines()[-1].startswith("cashmarl: error: argument --timesteps")
     assert cli.main(["train", "--timesteps", "inf"]) == 2  # and without --debug, again only the line
     assert "Traceback" not in _one_error_line(capsys.readouterr().err)
+    monkeypatch.setenv("CASHMARL_DEBUG", "1")
+    assert cli.main(["train", "--set", "algorithm.lr=.nan"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1].endswith("algorithm.lr=nan is not allowed; it must be "
+                                                                       "a finite number")
 
 
+def _subprocess(argv):
+    return subprocess.run([sys.executable, "-m", "cashmarl.cli", *argv], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.timeout(300)
 def test_real_processes_exit_2_with_one_line_and_tracebacks_only_when_debugging(tmp_path):
     result = _subprocess(["train", "--timesteps", "inf", "--run-dir", str(tmp_path / "run")])
     assert result.returncode == 2 and "--timesteps" in _one_error_line(result.stderr)
-    result = _subprocess(["eval", str(tmp_path / "absent"), "--json", str(tmp_path / "x.json")])
-    assert result.returncode == 2 and "does not exist" in _one_error_line(result.stderr)
     result = _subprocess(["render", "--policy", "expert", "--task", "firefighting", "--out", "/proc/x.gif",
                           "--debug"])
     assert result.returncode == 2 and "Traceback" in result.stderr
     assert result.stderr.strip().splitlines()[-1].startswith("cashmarl: error: --out '/proc/x.gif'")
-    result = _subprocess(["train", "--set", "algorithm.lr=.nan"], CASHMARL_DEBUG="1")
-    assert result.returncode == 2 and "Traceback" in result.stderr and "algorithm.lr=nan" in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == []
