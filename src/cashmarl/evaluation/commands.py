@@ -53,7 +53,7 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
+def _frames_per_second(text: str) -> float:
     from cashmarl.evaluation.render import check_fps
 
     try:
@@ -129,7 +129,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
                              "'c1,c2;c1,c2;…' (one robot per ';'); default: one drawn with --seed")
     parser.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     parser.add_argument("--run-seed", type=int, default=0, help="which training seed's policy (default 0)")
-    parser.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default 10)")
+    parser.add_argument("--fps", type=_frames_per_second, default=10.0, help="frames per second (default 10)")
     parser.add_argument("--out", default="rollout.gif", help="output GIF (default rollout.gif)")
     parser.set_defaults(handler=run_render)
     return parser
