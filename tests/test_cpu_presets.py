@@ -38,15 +38,17 @@ def test_quickstart_is_the_mappo_cpu_preset_on_mining():
 
 @pytest.mark.timeout(600)
 def test_mappo_cpu_preset_learns_mining_within_seconds():
-    # 40 updates (32k env steps) of the cpu preset's hyperparameters, full width: the robots learn to pick up and
-    # deliver material, so the training episodes' team return rises well above where it started.
+    # 80 updates (64k env steps, a few seconds) of the cpu preset's hyperparameters, full width: the robots learn to
+    # pick up and deliver material, so the training episodes' team return rises far above where it started (random
+    # robots: about -15; one delivery is worth +10, and the return sits near -11.5 until the first deliveries).
     config = build_config("mappo", "mining", "cash", preset_name="cpu", overrides={
-        "run": {"total_timesteps": 32_000, "num_seeds": 1, "eval_interval": 0, "progress": False,
+        "run": {"total_timesteps": 64_000, "num_seeds": 1, "eval_interval": 0, "progress": False,
                 "tensorboard": False, "eval_episodes": 4}})
     algorithm = engine.build_algorithm(config)
     state = algorithm.init(jax.random.PRNGKey(0), seed=0)
     chunk = jax.jit(lambda s: jax.lax.scan(lambda c, _: algorithm.update(c), s, None, length=20))
     state, first = chunk(state)
-    state, second = chunk(state)
-    early, late = float(np.mean(first["team_return"][:5])), float(np.mean(second["team_return"][-5:]))
-    assert late > early + 10.0, (early, late)
+    for _ in range(3):
+        state, last = chunk(state)
+    early, late = float(np.mean(first["team_return"][:5])), float(np.mean(last["team_return"][-5:]))
+    assert late > early + 15.0, (early, late)
