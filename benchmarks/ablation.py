@@ -75,7 +75,7 @@ def main(argv=None) -> int:
         curves = {key: [float(np.mean(row[key])) for row in result.rows if key in row]
                   for key in ("eval_id/success", "eval_ood/success")}
         record = {"algo": args.algo, "task": args.task, "arch": args.arch, "preset": args.preset, "variant": name,
-                  "overrides": overrides, "timesteps": timesteps, "seeds": list(range(args.first_seed,
+                  "overrides": overrides, "timesteps": config.run.total_timesteps, "seeds": list(range(args.first_seed,
                                                                                        args.first_seed + args.seeds)),
                   "id": ids.round(3).tolist(), "val": oods.round(3).tolist(), "wall_s": round(wall, 1),
                   "compile_s": round(result.compile_s, 1), "curves": curves, "eval_teams": args.eval_teams}

@@ -8,8 +8,10 @@ Budgets
   ``smoke``: tiny networks (hidden 8, hypernetwork 4), one or two updates, 2 seeds, 4 evaluation episodes, and a
   small default subset of each grid (:attr:`Experiment.smoke_subset`; widen it with ``--algos/--tasks/
   --architectures``). Checks the pipeline end to end in minutes on a laptop CPU; the numbers mean nothing.
-  ``cpu``: the paper's QMIX/MAPPO networks (DAgger: its CPU preset), shortened training (QMIX 2e5, MAPPO 4e5 env
-  steps, DAgger 10 iterations of 200 episodes), 3 seeds, 32 evaluation episodes: learning is visible.
+  ``cpu``: every algorithm's ``cpu`` preset (``--preset cpu``, docs/learning.md): the paper's QMIX/MAPPO networks
+  with CPU budgets (QMIX 3M Firefighting / 1.5M Mining, MAPPO 3M / 1M env steps, DAgger 10 iterations of 200
+  episodes with CPU-sized networks), 3 seeds, 32 evaluation episodes. The env-step budget is equal across the
+  architectures of a cell (the 128-wide baselines take about 3x longer per step than CASH).
   ``paper``: the paper's settings (presets), 10 seeds (QMIX, MAPPO) or 3 (DAgger), 32 evaluation episodes.
 
 References:
@@ -197,13 +199,6 @@ _SMOKE_ALGORITHM = {
     },
 }
 _CPU_COMMON = {"run": {"num_seeds": 3, "eval_episodes": 32, "checkpoint_interval": 0}}
-_CPU_ALGORITHM = {
-    # ε must finish annealing inside the shortened run (the paper anneals over 8e5 of 5e6 transitions).
-    "qmix": {"algorithm": {"epsilon_anneal_transitions": 40_000},
-             "run": {"total_timesteps": 200_000, "eval_interval": 10_000}},
-    "mappo": {"run": {"total_timesteps": 400_000, "eval_interval": 20_000}},
-    "dagger": {},  # the algorithm module's own CPU preset (PRESETS["cpu"])
-}
 _PAPER_SEEDS = {"qmix": 10, "mappo": 10, "dagger": 3}
 
 # Paper Table "scale-hyperparams" (policies_and_algorithms.md §11): learning rates of the 12-robot runs.
@@ -316,7 +311,6 @@ def train_config(cell: Cell, budget: str, *, num_seeds: int | None = None) -> co
         overrides = config_lib.deep_merge(_SMOKE_COMMON, _SMOKE_ALGORITHM[cell.algo])
     elif budget == "cpu":
         overrides = config_lib.deep_merge(_algorithm_cpu_preset(cell.algo, cell.task, architecture), _CPU_COMMON)
-        overrides = config_lib.deep_merge(overrides, _CPU_ALGORITHM[cell.algo])
     else:
         overrides = {"run": {"num_seeds": _PAPER_SEEDS[cell.algo], "eval_episodes": 32}}
     overrides = config_lib.deep_merge(overrides, _experiment_overrides(experiment, cell, budget))
