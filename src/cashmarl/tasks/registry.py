@@ -6,8 +6,15 @@ import inspect
 
 from cashmarl.tasks.firefighting import Firefighting
 from cashmarl.tasks.mining import Mining
+from cashmarl.tasks.robotarium.material_transport import MaterialTransport
+from cashmarl.tasks.robotarium.predator_capture_prey import PredatorCapturePrey
 
-TASKS = {"firefighting": Firefighting, "mining": Mining}
+TASKS = {
+    "firefighting": Firefighting,
+    "mining": Mining,
+    "material_transport": MaterialTransport,
+    "predator_capture_prey": PredatorCapturePrey,
+}
 
 
 def _task_class(name: str):
@@ -41,7 +48,9 @@ def make(name: str, teams="train", **options):
     if unknown:
         raise ValueError(f"unknown option {unknown[0]!r} for task {cls.name!r}; allowed: {', '.join(allowed)}")
     num_agents = options.pop("num_agents", None)
-    team_set = resolve_teams(teams, cls.name, num_agents)
+    # Robotarium tasks resolve their own splits (capability-set files); the others use the TeamSet loader.
+    resolver = getattr(cls, "resolve_teams", None)
+    team_set = resolver(teams, num_agents) if resolver else resolve_teams(teams, cls.name, num_agents)
     return cls(teams=team_set, num_agents=team_set.team_size, **options)
 
 
@@ -52,9 +61,15 @@ def expert_policy(name: str, **options):
     reference's set-partition enumeration); see :mod:`cashmarl.tasks.experts`.
     """
     from cashmarl.tasks import experts
+    from cashmarl.tasks.robotarium import experts as robotarium_experts
 
     cls = _task_class(name)
-    factory = {"firefighting": experts.firefighting_expert, "mining": experts.mining_expert}[cls.name]
+    factory = {
+        "firefighting": experts.firefighting_expert,
+        "mining": experts.mining_expert,
+        "material_transport": robotarium_experts.material_transport_expert,
+        "predator_capture_prey": robotarium_experts.predator_capture_prey_expert,
+    }[cls.name]
     allowed = [p for p in inspect.signature(factory).parameters]
     unknown = [k for k in options if k not in allowed]
     if unknown:

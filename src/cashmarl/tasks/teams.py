@@ -57,6 +57,9 @@ __all__ = [
 CAPABILITY_NAMES: dict[str, tuple[str, ...]] = {
     "firefighting": ("water_capacity", "acceleration"),
     "mining": ("concrete_capacity", "lumber_capacity"),
+    # Robotarium tasks (their training/test splits are capability-set files; explicit team files use TeamSet)
+    "material_transport": ("speed", "capacity"),
+    "predator_capture_prey": ("sensing_radius", "capture_radius"),
 }
 # The paper's main team sizes; 12 is the "Training on Larger Teams" appendix.
 DEFAULT_NUM_AGENTS: dict[str, int] = {"firefighting": 3, "mining": 4}
