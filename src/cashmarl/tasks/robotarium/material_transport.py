@@ -112,6 +112,9 @@ class MaterialTransport(RobotariumTask):
     name = "material_transport"
     capability_names = ("speed", "capacity")
     default_num_agents = 4
+    # the paper's online changes (cashmarl.tasks.capability_changes): what Failure / Battery Drain degrade
+    degradable_capabilities = ("speed",)
+    battery_drain_rate = 0.99
     update_frequency = 74
 
     def __init__(

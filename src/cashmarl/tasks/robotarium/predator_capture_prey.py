@@ -91,6 +91,9 @@ class PredatorCapturePrey(RobotariumTask):
     name = "predator_capture_prey"
     capability_names = ("sensing_radius", "capture_radius")
     default_num_agents = 4
+    # the paper's online changes (cashmarl.tasks.capability_changes): what Failure / Battery Drain degrade
+    degradable_capabilities = ("sensing_radius", "capture_radius")
+    battery_drain_rate = 0.999
     update_frequency = 29
 
     def __init__(
