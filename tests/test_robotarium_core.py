@@ -100,3 +100,14 @@ def test_waypoint_tracking_stops_on_the_first_violation():
     out, boundary, collision = jax.jit(track)(poses, jnp.array([[3.0, 0.0], [-1.0, 0.0]]))
     assert bool(boundary[0]) and not bool(boundary[1]) and not bool(jnp.any(collision))
     assert 1.6 < float(out[0, 0]) < 1.6 + 0.2 * 0.033 + 1e-6
+
+
+@pytest.mark.parametrize("num_agents", [2, 3, 4, 7, 12])
+def test_round_robin_schedule_covers_every_pair_once_in_disjoint_rounds(num_agents):
+    schedule = barrier.round_robin_schedule(num_agents)
+    pairs = list(zip(*np.triu_indices(num_agents, 1)))
+    real = schedule[schedule < len(pairs)]
+    assert sorted(real.tolist()) == list(range(len(pairs)))
+    for row in schedule:
+        robots = [r for k in row if k < len(pairs) for r in pairs[k]]
+        assert len(robots) == len(set(robots))

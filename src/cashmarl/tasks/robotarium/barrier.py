@@ -8,7 +8,8 @@ For SI velocities ``u_i`` of the projected points ``x_i`` (nominal ``u_hat_i``, 
 (R = 0.2; no velocity or boundary constraints in the QP.) This is the Euclidean projection of ``u_hat`` onto an
 intersection of ``N(N-1)/2`` half-spaces in ``R^{2N}``, which Hildreth's method (cyclic coordinate ascent on the
 dual, exact line search per constraint) solves exactly in the limit and monotonically; each update touches the
-4 entries of the two robots of one pair. When the nominal command is already safe (the usual case: robots far
+4 entries of the two robots of one pair, so pairs without a common robot are updated together (round-robin
+rounds). When the nominal command is already safe (the usual case: robots far
 apart) the first sweep changes nothing and the loop ends. docs/robotarium.md ("Barrier certificate") says why
 this solver was chosen over ``jaxopt.OSQP`` / ``qpax``.
 
@@ -20,6 +21,7 @@ References:
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -32,41 +34,73 @@ def limit_norm(vectors: jax.Array, limit: float) -> jax.Array:
     return jnp.where(norms > limit, vectors * (limit / jnp.where(norms > 0, norms, 1.0)), vectors)
 
 
+@functools.lru_cache(maxsize=None)
+def round_robin_schedule(num_agents: int) -> np.ndarray:
+    """``[R, P]`` int32 constraint indices (into ``np.triu_indices(N, 1)`` order) grouped into rounds of disjoint
+    pairs: the circle method of round-robin tournaments, ``R = N - 1`` rounds of ``N / 2`` pairs (N even; for odd
+    N a dummy robot pads the schedule and its pairs point at index ``M``, a padding constraint).
+
+    Hildreth updates of pairs that share no robot touch disjoint variables, so a round is exactly equal to doing
+    its updates one after the other: a sweep costs ``R`` vectorised rounds instead of ``M`` sequential updates.
+    """
+    padded = num_agents + (num_agents % 2)
+    num_pairs = num_agents * (num_agents - 1) // 2
+    players = list(range(padded))
+    rounds = []
+    for _ in range(padded - 1):
+        row = []
+        for k in range(padded // 2):
+            a, b = sorted((players[k], players[padded - 1 - k]))
+            row.append(a * num_agents - a * (a + 1) // 2 + (b - a - 1) if b < num_agents else num_pairs)
+        rounds.append(row)
+        players = [players[0], players[-1], *players[1:-1]]
+    return np.asarray(rounds, np.int32)
+
+
 def project_onto_pair_halfspaces(u_hat, pair_i, pair_j, normals, bounds, max_sweeps: int, tolerance: float):
     """Hildreth's method for ``min ||u - u_hat||^2`` s.t. ``normals_k^T (u_j - u_i) <= bounds_k`` for every pair k.
 
+    The constraints of all ``N (N - 1) / 2`` pairs are visited in the rounds of :func:`round_robin_schedule`.
+
     Args:
       u_hat: ``[N, 2]`` nominal velocities.
-      pair_i, pair_j: ``[M]`` int32 robot indices of each constraint.
+      pair_i, pair_j: ``[M]`` int32 robot indices of each constraint, in ``np.triu_indices(N, 1)`` order.
       normals: ``[M, 2]`` the constraint's direction ``2 e`` (zero rows are skipped).
       bounds: ``[M]`` right-hand sides.
       max_sweeps: at most this many passes over the M constraints.
-      tolerance: stop once a whole sweep moves ``u`` by less than this (m/s, max-norm).
+      tolerance: stop once a whole sweep moves ``u`` by less than ``tolerance * max(1, max |u|)`` (max-norm; relative
+        for large commands, whose float32 resolution is coarser than any absolute tolerance).
 
     Returns:
       ``(u [N, 2], sweeps)``: the projection and the number of sweeps run.
     """
+    schedule = jnp.asarray(round_robin_schedule(u_hat.shape[0]))
+    # one padding constraint (index M): zero normal, so its update is always zero
+    pair_i = jnp.concatenate([pair_i, jnp.zeros((1,), jnp.int32)])
+    pair_j = jnp.concatenate([pair_j, jnp.zeros((1,), jnp.int32)])
+    normals = jnp.concatenate([normals, jnp.zeros((1, 2), normals.dtype)])
+    bounds = jnp.concatenate([bounds, jnp.zeros((1,), bounds.dtype)])
     squared = 2.0 * jnp.sum(normals * normals, axis=-1)  # ||row of A||^2: the row has n on u_j and -n on u_i
     inverse = jnp.where(squared > 0, 1.0 / jnp.where(squared > 0, squared, 1.0), 0.0)
 
-    def one_constraint(carry, k):
+    def one_round(carry, pairs):
         u, multipliers, moved = carry
-        n = normals[k]
-        slack = jnp.dot(n, u[pair_j[k]] - u[pair_i[k]]) - bounds[k]
-        # Exact line search on the dual coordinate k, kept at multiplier >= 0.
-        delta = jnp.maximum(-multipliers[k], slack * inverse[k])
-        u = u.at[pair_i[k]].add(delta * n).at[pair_j[k]].add(-delta * n)
-        return (u, multipliers.at[k].add(delta), jnp.maximum(moved, jnp.abs(delta) * jnp.max(jnp.abs(n)))), None
+        i, j, n = pair_i[pairs], pair_j[pairs], normals[pairs]
+        slack = jnp.sum(n * (u[j] - u[i]), axis=-1) - bounds[pairs]
+        # Exact line search on each dual coordinate, kept at multiplier >= 0.
+        delta = jnp.maximum(-multipliers[pairs], slack * inverse[pairs])
+        u = u.at[i].add(delta[:, None] * n).at[j].add(-delta[:, None] * n)
+        moved = jnp.maximum(moved, jnp.max(jnp.abs(delta) * jnp.max(jnp.abs(n), axis=-1)))
+        return (u, multipliers.at[pairs].add(delta), moved), None
 
     def sweep(state):
         u, multipliers, _, sweeps = state
-        (u, multipliers, moved), _ = jax.lax.scan(
-            one_constraint, (u, multipliers, jnp.zeros((), u.dtype)), jnp.arange(normals.shape[0])
-        )
+        (u, multipliers, moved), _ = jax.lax.scan(one_round, (u, multipliers, jnp.zeros((), u.dtype)), schedule)
         return u, multipliers, moved, sweeps + 1
 
     def not_done(state):
-        return (state[2] > tolerance) & (state[3] < max_sweeps)
+        u, _, moved, sweeps = state
+        return (moved > tolerance * jnp.maximum(1.0, jnp.max(jnp.abs(u)))) & (sweeps < max_sweeps)
 
     start = (u_hat, jnp.zeros(normals.shape[0], u_hat.dtype), jnp.asarray(jnp.inf, u_hat.dtype), jnp.int32(0))
     u, _, _, sweeps = jax.lax.while_loop(not_done, sweep, start)
