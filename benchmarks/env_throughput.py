@@ -26,6 +26,10 @@ VARIANTS = {
     "mining (N=4)": ("mining", {}),
     "firefighting (N=12, 3-NN)": ("firefighting", {"num_agents": 12, "neighbours": 3}),
     "mining (N=12, 3-NN)": ("mining", {"num_agents": 12, "neighbours": 3}),
+    "material_transport (N=4)": ("material_transport", {}),
+    "predator_capture_prey (N=4)": ("predator_capture_prey", {}),
+    "material_transport (N=12, 3-NN)": ("material_transport", {"num_agents": 12, "neighbours": 3}),
+    "predator_capture_prey (N=12, 3-NN)": ("predator_capture_prey", {"num_agents": 12, "neighbours": 3}),
 }
 
 

@@ -57,14 +57,14 @@ def round_robin_schedule(num_agents: int) -> np.ndarray:
     return np.asarray(rounds, np.int32)
 
 
-def project_onto_pair_halfspaces(u_hat, pair_i, pair_j, normals, bounds, max_sweeps: int, tolerance: float):
-    """Hildreth's method for ``min ||u - u_hat||^2`` s.t. ``normals_k^T (u_j - u_i) <= bounds_k`` for every pair k.
+def project_onto_pair_halfspaces(u_hat, normals, bounds, max_sweeps: int, tolerance: float):
+    """Hildreth's method for ``min ||u - u_hat||^2`` s.t. ``normals_k^T (u_j - u_i) <= bounds_k`` for every pair
+    ``k = (i, j)``, the pairs in ``np.triu_indices(N, 1)`` order.
 
     The constraints of all ``N (N - 1) / 2`` pairs are visited in the rounds of :func:`round_robin_schedule`.
 
     Args:
       u_hat: ``[N, 2]`` nominal velocities.
-      pair_i, pair_j: ``[M]`` int32 robot indices of each constraint, in ``np.triu_indices(N, 1)`` order.
       normals: ``[M, 2]`` the constraint's direction ``2 e`` (zero rows are skipped).
       bounds: ``[M]`` right-hand sides.
       max_sweeps: at most this many passes over the M constraints.
@@ -74,35 +74,46 @@ def project_onto_pair_halfspaces(u_hat, pair_i, pair_j, normals, bounds, max_swe
     Returns:
       ``(u [N, 2], sweeps)``: the projection and the number of sweeps run.
     """
-    schedule = jnp.asarray(round_robin_schedule(u_hat.shape[0]))
-    # one padding constraint (index M): zero normal, so its update is always zero
-    pair_i = jnp.concatenate([pair_i, jnp.zeros((1,), jnp.int32)])
-    pair_j = jnp.concatenate([pair_j, jnp.zeros((1,), jnp.int32)])
-    normals = jnp.concatenate([normals, jnp.zeros((1, 2), normals.dtype)])
-    bounds = jnp.concatenate([bounds, jnp.zeros((1,), bounds.dtype)])
-    squared = 2.0 * jnp.sum(normals * normals, axis=-1)  # ||row of A||^2: the row has n on u_j and -n on u_i
+    num_agents = u_hat.shape[0]
+    schedule = round_robin_schedule(num_agents)  # [R, P] static
+    # Static per-round incidence: which robot is each slot's i / j (the padding slot gets no robot at all).
+    triu_i, triu_j = np.triu_indices(num_agents, 1)
+    real = schedule < len(triu_i)
+    eye = np.eye(num_agents, dtype=np.float32)
+    select_i = np.where(real[..., None], eye[np.where(real, triu_i[np.minimum(schedule, len(triu_i) - 1)], 0)], 0.0)
+    select_j = np.where(real[..., None], eye[np.where(real, triu_j[np.minimum(schedule, len(triu_j) - 1)], 0)], 0.0)
+    incidence = jnp.asarray(select_j - select_i)  # [R, P, N]: row k of round r is +1 at j, -1 at i
+    # Per-round constraint data, gathered once per solve (the padding slot: zero normal, so a zero update).
+    padded_normals = jnp.concatenate([normals, jnp.zeros((1, 2), normals.dtype)])[schedule]  # [R, P, 2]
+    padded_bounds = jnp.concatenate([bounds, jnp.zeros((1,), bounds.dtype)])[schedule]  # [R, P]
+    squared = 2.0 * jnp.sum(padded_normals * padded_normals, axis=-1)  # ||row of A||^2
     inverse = jnp.where(squared > 0, 1.0 / jnp.where(squared > 0, squared, 1.0), 0.0)
+    scale = jnp.max(jnp.abs(padded_normals), axis=-1)
 
-    def one_round(carry, pairs):
-        u, multipliers, moved = carry
-        i, j, n = pair_i[pairs], pair_j[pairs], normals[pairs]
-        slack = jnp.sum(n * (u[j] - u[i]), axis=-1) - bounds[pairs]
+    def one_round(carry, round_data):
+        u, moved = carry
+        multipliers, rows, n, b, inv, n_max = round_data
+        # Dense incidence products instead of gathers/scatters: XLA:CPU scatters are slow under vmap.
+        difference = rows @ u  # [P, 2]: u_j - u_i per slot
+        slack = jnp.sum(n * difference, axis=-1) - b
         # Exact line search on each dual coordinate, kept at multiplier >= 0.
-        delta = jnp.maximum(-multipliers[pairs], slack * inverse[pairs])
-        u = u.at[i].add(delta[:, None] * n).at[j].add(-delta[:, None] * n)
-        moved = jnp.maximum(moved, jnp.max(jnp.abs(delta) * jnp.max(jnp.abs(n), axis=-1)))
-        return (u, multipliers.at[pairs].add(delta), moved), None
+        delta = jnp.maximum(-multipliers, slack * inv)
+        u = u - rows.T @ (delta[:, None] * n)  # u_i += delta n, u_j -= delta n
+        return (u, jnp.maximum(moved, jnp.max(jnp.abs(delta) * n_max))), multipliers + delta
 
     def sweep(state):
         u, multipliers, _, sweeps = state
-        (u, multipliers, moved), _ = jax.lax.scan(one_round, (u, multipliers, jnp.zeros((), u.dtype)), schedule)
+        (u, moved), multipliers = jax.lax.scan(
+            one_round, (u, jnp.zeros((), u.dtype)),
+            (multipliers, incidence, padded_normals, padded_bounds, inverse, scale),
+        )
         return u, multipliers, moved, sweeps + 1
 
     def not_done(state):
         u, _, moved, sweeps = state
         return (moved > tolerance * jnp.maximum(1.0, jnp.max(jnp.abs(u)))) & (sweeps < max_sweeps)
 
-    start = (u_hat, jnp.zeros(normals.shape[0], u_hat.dtype), jnp.asarray(jnp.inf, u_hat.dtype), jnp.int32(0))
+    start = (u_hat, jnp.zeros(schedule.shape, u_hat.dtype), jnp.asarray(jnp.inf, u_hat.dtype), jnp.int32(0))
     u, _, _, sweeps = jax.lax.while_loop(not_done, sweep, start)
     return u, sweeps
 
@@ -147,6 +158,6 @@ class SIBarrier:
         u_hat = limit_norm(dxi, self.magnitude_limit)
         if xi.shape[0] < 2:
             return u_hat
-        pair_i, pair_j, normals, bounds = self.constraints(xi)
-        u, _ = project_onto_pair_halfspaces(u_hat, pair_i, pair_j, normals, bounds, self.max_sweeps, self.tolerance)
+        _, _, normals, bounds = self.constraints(xi)
+        u, _ = project_onto_pair_halfspaces(u_hat, normals, bounds, self.max_sweeps, self.tolerance)
         return u
