@@ -154,3 +154,12 @@ def test_expert_finishes_most_episodes_and_rewards_stop_after_the_end(env):
     np.testing.assert_allclose(rewards.sum(1)[solved],
                                0.1 * np.asarray(material)[solved] - 0.1 * np.asarray(info["makespan"])[solved],
                                atol=1e-3)
+
+
+def test_render_frames(env, start):
+    from cashmarl.evaluation.render import EpisodeRecord, render_episode
+
+    _, state = start
+    states = jax.device_get(jax.tree.map(lambda x: jnp.stack([x, x]), state.replace(payload=state.payload.at[0].set(4))))
+    frames = render_episode(env, EpisodeRecord(states, np.array([-0.1]), np.array([False])), dpi=40)
+    assert len(frames) == 2 and frames[0].size[0] > 100

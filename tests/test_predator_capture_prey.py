@@ -124,3 +124,12 @@ def test_expert_captures_most_prey(env):
     expected = 6 * (np.asarray(info["prey_sensed"]) + 5 * np.asarray(info["prey_captured"])) - 0.05 * np.asarray(
         info["makespan"])
     np.testing.assert_allclose(np.asarray(returns)[clean], expected[clean], atol=1e-3)
+
+
+def test_render_frames(env, start):
+    from cashmarl.evaluation.render import EpisodeRecord, render_episode
+
+    _, state = start
+    states = jax.device_get(jax.tree.map(lambda x: jnp.stack([x, x]), state.replace(sensed=state.sensed.at[1].set(True))))
+    frames = render_episode(env, EpisodeRecord(states, np.array([0.95]), np.array([False])), dpi=40)
+    assert len(frames) == 2 and frames[1].size[1] > 100

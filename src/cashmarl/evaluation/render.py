@@ -51,7 +51,7 @@ class EpisodeRecord:
 
     @property
     def num_frames(self) -> int:
-        return int(self.states.agent_pos.shape[0])
+        return int(self.states.step.shape[0])
 
 
 def expert_actor(env) -> Actor:
@@ -175,7 +175,9 @@ def render_episode(env, record: EpisodeRecord, *, label: str = "", dpi: int = 80
             ax.set_ylim(low, high)
             ax.set_aspect("equal")
             ax.tick_params(labelsize=7)
-            if env.name == "firefighting":
+            if hasattr(env, "draw_frame"):  # tasks that draw themselves (the Robotarium tasks)
+                legend = env.draw_frame(ax, jax.tree.map(lambda field: field[t], record.states))
+            elif env.name == "firefighting":
                 legend = _draw_firefighting(ax, env, record, t, norm, cmap)
                 if colour_bar is None:
                     mappable = plt.cm.ScalarMappable(norm=norm, cmap=cmap)

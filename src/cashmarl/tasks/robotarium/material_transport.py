@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from cashmarl.tasks.robotarium import barrier as _barrier
@@ -238,6 +239,20 @@ class MaterialTransport(RobotariumTask):
             "material_delivered": (state.initial_material - remaining) / total,
             "material_remaining": remaining,
         }
+
+    def _draw_task(self, ax, state) -> str:
+        from matplotlib.patches import Circle, Rectangle
+
+        ax.add_patch(Rectangle((-1.6, -1.0), 1.6 + DROPOFF_X, 2.0, facecolor="#9467bd", alpha=0.2))
+        ax.add_patch(Rectangle((ZONE2_X, -1.0), 1.6 - ZONE2_X, 2.0, facecolor="#2ca02c", alpha=0.2))
+        ax.add_patch(Circle((0.0, 0.0), ZONE1_RADIUS, facecolor="#2ca02c", alpha=0.2))
+        zone_load = np.asarray(state.zone_load)
+        ax.annotate(f"zone 1: {zone_load[0]:g}", (0.0, 0.0), ha="center", fontsize=7)
+        ax.annotate(f"zone 2: {zone_load[1]:g}", (1.3, 0.0), ha="center", fontsize=7)
+        for pose, load in zip(np.asarray(state.poses), np.asarray(state.payload)):
+            if load > 0:
+                ax.annotate(f"{load:g}", (pose[0], pose[1] - 0.1), ha="center", fontsize=6, color="#d62728")
+        return "purple = drop-off, green = loading zones, red = payload"
 
     def _task_observation(self, state, teammates):
         zone_load = jnp.broadcast_to(state.zone_load, (self.num_agents, 2))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from cashmarl.tasks.robotarium import barrier as _barrier
@@ -211,6 +212,19 @@ class PredatorCapturePrey(RobotariumTask):
         seen = jnp.any(visible, axis=-1)
         prey = jnp.where(seen[:, None], state.prey[closest], NOT_SEEN)
         return jnp.concatenate([state.poses[:, :2], prey], axis=-1)
+
+    def _draw_task(self, ax, state) -> str:
+        from matplotlib.patches import Circle
+
+        for i, (pose, caps) in enumerate(zip(np.asarray(state.poses), np.asarray(state.capabilities))):
+            if caps[SENSING] > 0:
+                ax.add_patch(Circle(pose[:2], caps[SENSING], fill=False, edgecolor="#ff7f0e", linestyle="--"))
+            if caps[CAPTURE] > 0:
+                ax.add_patch(Circle(pose[:2], caps[CAPTURE], fill=False, edgecolor="#d62728"))
+        colours = np.where(np.asarray(state.captured), "#7f7f7f", np.where(np.asarray(state.sensed), "#d62728", "#2ca02c"))
+        prey = np.asarray(state.prey)
+        ax.scatter(prey[:, 0], prey[:, 1], marker="*", s=90, c=colours, zorder=2)
+        return "prey: green unseen, red sensed, grey captured; dashed = sensing, solid = capture radius"
 
     def _task_observation(self, state, teammates):
         blocks = self.local_blocks(state)

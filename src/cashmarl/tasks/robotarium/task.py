@@ -53,6 +53,29 @@ class RobotariumTask(CapabilityEnv):
         return core.WaypointTracking(update_frequency=self.update_frequency, barrier=barrier,
                                      stop_on_violation=stop_on_violation)
 
+    # ---- drawing (used by cashmarl render; matplotlib is imported by the caller)
+    def draw_frame(self, ax, state) -> str:
+        """Draw one (host, NumPy) state on a matplotlib ``ax``: the arena, the task's zones, the robots with their
+        headings and capabilities. Returns a one-line legend."""
+        from matplotlib.patches import Rectangle
+
+        x0, x1, y0, y1 = core.ARENA
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="black", linewidth=1.5))
+        legend = self._draw_task(ax, state)
+        poses = np.asarray(state.poses)
+        ax.scatter(poses[:, 0], poses[:, 1], s=120, c="#1f77b4", edgecolors="black", zorder=3)
+        ax.quiver(poses[:, 0], poses[:, 1], np.cos(poses[:, 2]), np.sin(poses[:, 2]), scale=25, width=0.004,
+                  zorder=4)
+        for i, (pose, caps) in enumerate(zip(poses, np.asarray(state.capabilities))):
+            label = f"{i}: " + ", ".join(f"{value:g}" for value in caps.round(3))
+            ax.annotate(label, (pose[0], pose[1] + 0.07), ha="center", fontsize=6, zorder=5)
+        ax.set_xlim(x0 - 0.05, x1 + 0.05)
+        ax.set_ylim(y1 + 0.05, y0 - 0.05)  # MARBLER's "up" is -y: draw y downwards like the Robotarium view
+        return legend + f"; robot label = index: {', '.join(self.capability_names)}"
+
+    def _draw_task(self, ax, state) -> str:
+        return ""
+
     def get_avail_actions(self, state) -> dict:
         del state
         return {a: jnp.ones((self.num_actions,), jnp.int32) for a in self.agents}
