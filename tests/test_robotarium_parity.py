@@ -107,3 +107,31 @@ def test_one_env_step_of_waypoint_tracking_matches_rps(tight_cvxopt):
     ours, boundary, collision = track(jnp.asarray(poses, jnp.float32), jnp.asarray(goals, jnp.float32))
     np.testing.assert_allclose(ours, simulator.poses.T, atol=1e-4)
     assert not bool(jnp.any(boundary)) and not bool(jnp.any(collision))
+
+
+def test_boundary_violation_found_at_the_same_tick_as_rps():
+    """A robot driven through the right wall: rps flags it when it validates the poses at the start of the next
+    tick; we flag it after the tick that crossed, so our frozen pose is the pose rps validated."""
+    from rps.utilities.controllers import create_si_position_controller
+    from rps.utilities.transformations import create_si_to_uni_mapping
+
+    si_to_uni, uni_to_si = create_si_to_uni_mapping()
+    controller = create_si_position_controller()
+    poses = np.array([[1.5, 0.0, 0.0], [-1.0, 0.5, np.pi / 2]])
+    goals = np.array([[2.5, 0.0], [-1.0, 0.5]])
+    simulator = robotarium.Robotarium(number_of_robots=2, show_figure=False, initial_conditions=poses.T.copy())
+    history, flagged_at = [poses.copy()], None
+    for tick in range(74):
+        x = simulator.get_poses()
+        if tick % 15 == 0:
+            simulator.set_velocities(np.arange(2), si_to_uni(controller(uni_to_si(x), goals.T.copy()), x))
+        before = simulator._errors.get("boundary", 0) if simulator._errors else 0
+        simulator.step()
+        if flagged_at is None and simulator._errors.get("boundary", 0) > before:
+            flagged_at = tick  # validated the poses after `tick` ticks
+        history.append(simulator.poses.T.copy())
+    assert flagged_at is not None
+    track = jax.jit(core.WaypointTracking(update_frequency=74, barrier=None))
+    ours, boundary, _ = track(jnp.asarray(poses, jnp.float32), jnp.asarray(goals, jnp.float32))
+    np.testing.assert_array_equal(boundary, [True, False])
+    np.testing.assert_allclose(ours, history[flagged_at], atol=1e-5)

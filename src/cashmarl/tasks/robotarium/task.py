@@ -76,10 +76,6 @@ class RobotariumTask(CapabilityEnv):
     def _draw_task(self, ax, state) -> str:
         return ""
 
-    def get_avail_actions(self, state) -> dict:
-        del state
-        return {a: jnp.ones((self.num_actions,), jnp.int32) for a in self.agents}
-
     @classmethod
     def builtin_team_file(cls, split: str, num_agents: int | None = None):
         num_agents = cls.default_num_agents if num_agents is None else int(num_agents)
