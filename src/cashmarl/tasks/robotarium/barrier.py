@@ -57,7 +57,7 @@ def round_robin_schedule(num_agents: int) -> np.ndarray:
     return np.asarray(rounds, np.int32)
 
 
-def project_onto_pair_halfspaces(u_hat, normals, bounds, max_sweeps: int, tolerance: float):
+def project_onto_pair_halfspaces(u_hat, normals, bounds, max_sweeps: int, tolerance: float, multipliers=None):
     """Hildreth's method for ``min ||u - u_hat||^2`` s.t. ``normals_k^T (u_j - u_i) <= bounds_k`` for every pair
     ``k = (i, j)``, the pairs in ``np.triu_indices(N, 1)`` order.
 
@@ -71,8 +71,11 @@ def project_onto_pair_halfspaces(u_hat, normals, bounds, max_sweeps: int, tolera
       tolerance: stop once a whole sweep moves ``u`` by less than ``tolerance * max(1, max |u|)`` (max-norm; relative
         for large commands, whose float32 resolution is coarser than any absolute tolerance).
 
+      multipliers: ``[R, P]`` dual start (>= 0, in :func:`round_robin_schedule` layout), e.g. the previous
+        control refresh's; None = zeros. Any start converges to the same projection; a close one in fewer sweeps.
+
     Returns:
-      ``(u [N, 2], sweeps)``: the projection and the number of sweeps run.
+      ``(u [N, 2], sweeps, multipliers [R, P])``: the projection, the number of sweeps run, the final duals.
     """
     num_agents = u_hat.shape[0]
     schedule = round_robin_schedule(num_agents)  # [R, P] static
@@ -113,9 +116,14 @@ def project_onto_pair_halfspaces(u_hat, normals, bounds, max_sweeps: int, tolera
         u, _, moved, sweeps = state
         return (moved > tolerance * jnp.maximum(1.0, jnp.max(jnp.abs(u)))) & (sweeps < max_sweeps)
 
-    start = (u_hat, jnp.zeros(schedule.shape, u_hat.dtype), jnp.asarray(jnp.inf, u_hat.dtype), jnp.int32(0))
-    u, _, _, sweeps = jax.lax.while_loop(not_done, sweep, start)
-    return u, sweeps
+    if multipliers is None:
+        multipliers, u_start = jnp.zeros(schedule.shape, u_hat.dtype), u_hat
+    else:  # the primal point of the dual start: u = u_hat - sum_k multiplier_k a_k
+        multipliers = jnp.where(jnp.asarray(real), jnp.maximum(multipliers, 0.0), 0.0)
+        u_start = u_hat - jnp.einsum("rpn,rpd->nd", incidence, multipliers[..., None] * padded_normals)
+    start = (u_start, multipliers, jnp.asarray(jnp.inf, u_hat.dtype), jnp.int32(0))
+    u, multipliers, _, sweeps = jax.lax.while_loop(not_done, sweep, start)
+    return u, sweeps, multipliers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -155,9 +163,14 @@ class SIBarrier:
 
     def __call__(self, dxi: jax.Array, xi: jax.Array) -> jax.Array:
         """Certified SI velocities ``[N, 2]`` closest to the nominal ``dxi [N, 2]`` at SI points ``xi [N, 2]``."""
+        return self.solve(dxi, xi)[0]
+
+    def solve(self, dxi: jax.Array, xi: jax.Array, multipliers=None):
+        """``(u [N, 2], multipliers)``: as :meth:`__call__`, from (and returning) a dual start for warm starts."""
         u_hat = limit_norm(dxi, self.magnitude_limit)
         if xi.shape[0] < 2:
-            return u_hat
+            return u_hat, multipliers
         _, _, normals, bounds = self.constraints(xi)
-        u, _ = project_onto_pair_halfspaces(u_hat, normals, bounds, self.max_sweeps, self.tolerance)
-        return u
+        u, _, multipliers = project_onto_pair_halfspaces(u_hat, normals, bounds, self.max_sweeps, self.tolerance,
+                                                         multipliers)
+        return u, multipliers

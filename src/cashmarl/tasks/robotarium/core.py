@@ -86,17 +86,20 @@ def si_position_controller(xi: jax.Array, goals: jax.Array, gain: float = 1.0,
     return limit_norm(gain * (goals - xi), velocity_limit)
 
 
-def safe_unicycle_command(poses: jax.Array, goals: jax.Array, barrier: _barrier.SIBarrier | None) -> jax.Array:
+def safe_unicycle_command(poses: jax.Array, goals: jax.Array, barrier: _barrier.SIBarrier | None,
+                          multipliers=None):
     """MARBLER's ``set_velocities`` pipeline: SI points -> SI controller -> barrier -> unicycle map -> clip.
 
     ``goals [N, 2]`` are centre positions that the *projected* points are driven to, so a robot's centre stops
     about ``PROJECTION_DISTANCE`` short of its goal (docs/robotarium.md, "Waypoints").
+
+    Returns ``(dxu [N, 2], multipliers)``: the barrier's final duals, a warm start for the next refresh.
     """
     xi = uni_to_si_states(poses)
     dxi = si_position_controller(xi, goals)
     if barrier is not None:
-        dxi = barrier(dxi, xi)
-    return clip_unicycle_velocities(si_to_uni_dynamics(dxi, poses))
+        dxi, multipliers = barrier.solve(dxi, xi, multipliers)
+    return clip_unicycle_velocities(si_to_uni_dynamics(dxi, poses)), multipliers
 
 
 # ------------------------------------------------------------------------------------------------ violations
@@ -186,8 +189,9 @@ class WaypointTracking:
         num_agents = poses.shape[0]
 
         def block(carry, block_index):
-            poses = carry[0]
-            dxu = safe_unicycle_command(poses, goals, self.barrier)
+            carry, multipliers = carry
+            # warm start: the previous refresh's barrier duals (the active pairs change slowly)
+            dxu, multipliers = safe_unicycle_command(carry[0], goals, self.barrier, multipliers)
 
             def tick(carry, tick_index):
                 poses, stopped, seen, boundary, collision = carry
@@ -206,9 +210,12 @@ class WaypointTracking:
                 return (poses, stopped, seen, boundary, collision), None
 
             carry, _ = jax.lax.scan(tick, carry, jnp.arange(self.control_period))
-            return carry, None
+            return (carry, multipliers), None
 
         no_flags = jnp.zeros((num_agents,), bool)
         start = (poses, jnp.array(False), jnp.array(False), no_flags, no_flags)
-        (poses, _, _, boundary, collision), _ = jax.lax.scan(block, start, jnp.arange(num_blocks))
+        multipliers = None
+        if self.barrier is not None and num_agents >= 2:
+            multipliers = jnp.zeros(_barrier.round_robin_schedule(num_agents).shape, poses.dtype)
+        ((poses, _, _, boundary, collision), _), _ = jax.lax.scan(block, (start, multipliers), jnp.arange(num_blocks))
         return poses, boundary, collision
