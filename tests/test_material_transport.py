@@ -163,3 +163,22 @@ def test_render_frames(env, start):
     states = jax.device_get(jax.tree.map(lambda x: jnp.stack([x, x]), state.replace(payload=state.payload.at[0].set(4))))
     frames = render_episode(env, EpisodeRecord(states, np.array([-0.1]), np.array([False])), dpi=40)
     assert len(frames) == 2 and frames[0].size[0] > 100
+
+
+def test_capability_sets_file_round_trip_and_errors(tmp_path):
+    import json
+
+    path = tmp_path / "sets.json"
+    path.write_text(json.dumps({"task": "material_transport", "capabilities": ["speed", "capacity"],
+                                "classes": {"any": {"speed": [0.3], "capacity": [5, 7]}}, "robots": ["any"] * 3}))
+    sets = MaterialTransport.resolve_teams(str(path))
+    assert sets.team_size == 3 and sets.value_sets()[2, 1] == (5, 7)
+    team = np.asarray(sets.sample(jax.random.PRNGKey(0)))
+    assert np.all(team[:, 0] == np.float32(0.3)) and set(team[:, 1]) <= {5.0, 7.0}
+    path.write_text(json.dumps({"task": "predator_capture_prey", "classes": {}, "robots": []}))
+    with pytest.raises(ValueError, match="is for task 'predator_capture_prey', not 'material_transport'"):
+        MaterialTransport.resolve_teams(str(path))
+    with pytest.raises(ValueError, match="unknown field 'pools'"):
+        MaterialTransport.resolve_teams({"pools": [], "classes": {}, "robots": []})
+    with pytest.raises(ValueError, match="team_size 4 does not match num_agents=12"):
+        MaterialTransport.resolve_teams(MaterialTransport.resolve_teams("deployment"), num_agents=12)

@@ -31,7 +31,6 @@ MAX_LINEAR_VELOCITY = 0.2  # m/s
 MAX_ANGULAR_VELOCITY = 2 * (WHEEL_RADIUS / ROBOT_DIAMETER) * (MAX_LINEAR_VELOCITY / WHEEL_RADIUS)  # 3.636 rad/s
 COLLISION_OFFSET = 0.025  # the collision test uses points this far ahead of each centre
 COLLISION_DIAMETER = 0.135
-MAX_ROBOTS = 50
 
 # ---- the MARBLER controller ("safe" controller: SI position controller + SI barrier + SI->unicycle map)
 PROJECTION_DISTANCE = 0.05
