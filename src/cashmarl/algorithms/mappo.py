@@ -624,15 +624,15 @@ def paper_preset(task: str, architecture: str) -> dict:
 
 # What the seed ablations of docs/learning.md chose for a 2-core CPU (on training and validation teams only);
 # everything not listed is the paper's.
-CPU_ALGORITHM = {"entropy_coef": 0.03}
+CPU_ALGORITHM = {"entropy_coef": 0.03, "actor_lr": 7e-4, "critic_lr": 7e-4}
 CPU_TIMESTEPS = {"mining": 1_000_000, "firefighting": 3_000_000}
 
 
 def cpu_preset(task: str, architecture: str) -> dict:
     """The paper's MAPPO with what docs/learning.md measured to make every seed learn on a CPU budget: a 3× larger
     entropy bonus (0.03: at 0.01 the policy's entropy collapses within ~150k steps and a seed can lock into
-    carrying one material only), and a budget of 1M (Mining) / 3M (Firefighting) env steps over which the learning
-    rate anneals. Evaluation every 100k steps with 32 episodes."""
+    carrying one material only), learning rates of 7e-4 instead of 2e-3 (annealed linearly to 0 as in the paper),
+    and a budget of 1M (Mining) / 3M (Firefighting) env steps. Evaluation every 100k steps with 32 episodes."""
     preset = paper_preset(task, architecture)
     preset["algorithm"] = dict(CPU_ALGORITHM)
     preset["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 100_000, "eval_episodes": 32}
