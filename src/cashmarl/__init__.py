@@ -22,6 +22,14 @@ def expert_policy(name, **options):
     return _expert_policy(name, **options)
 
 
+def register_task(name, env_class=None, **fields):
+    """Registers a task so that every algorithm, ``cashmarl eval`` and ``cashmarl render`` accept it; see
+    :func:`cashmarl.tasks.registry.register_task` and docs/architecture.md ("Task registry")."""
+    from cashmarl.tasks.registry import register_task as _register_task
+
+    return _register_task(name, env_class, **fields)
+
+
 def load_policy(run_dir, **options):
     """Loads a trained run's greedy policy; see :func:`cashmarl.evaluation.evaluate.load_policy`."""
     from cashmarl.evaluation.evaluate import load_policy as _load_policy
@@ -29,4 +37,4 @@ def load_policy(run_dir, **options):
     return _load_policy(run_dir, **options)
 
 
-__all__ = ["make", "expert_policy", "load_policy", "__version__"]
+__all__ = ["make", "expert_policy", "register_task", "load_policy", "__version__"]

@@ -11,7 +11,7 @@ One DAgger *iteration* (the engine's update unit):
 
 Before the first iteration the buffer is filled with ``initial_trajectories`` pure-expert episodes. β decays
 linearly from ``beta`` over the iterations; ``beta_schedule="constant-1"`` keeps it at 1 (plain behaviour cloning,
-which is what the reference code actually ran, known_bugs.md #39).
+which is what the reference code actually ran; docs/deviations.md, DAgger D1).
 
 The learner's parameters and β are read from the train state *inside* the compiled iteration, so every iteration
 collects with the current ones (the reference closed over them in a Python loop and ``lax.scan`` reused the first
@@ -21,7 +21,7 @@ References:
   Ross, Gordon, Bagnell, "A Reduction of Imitation Learning and Structured Prediction to No-Regret Online
   Learning" (DAgger), AISTATS 2011.
   Fu, Jain et al., "Capability-Aware Shared Hypernetworks ...", CoRL 2025, appendix Table "Hyperparameters for
-  DAgger"; ../shared/reference/policies_and_algorithms.md §10.
+  DAgger"; the paper's reference code (GT-STAR-Lab/CASH) for what the table leaves open (docs/dagger.md).
 """
 
 from __future__ import annotations
@@ -37,7 +37,11 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from cashmarl.training import optim, rollout
+from cashmarl.networks import InputSpec, make_agent_network
+from cashmarl.tasks.registry import task_entry
+from cashmarl.training import optim, rollout, seeding
+from cashmarl.training.config import agent_network_config
+from cashmarl.training.engine import ProgramCache
 
 BETA_SCHEDULES = ("linear", "constant-1")
 LOSSES = ("cross-entropy", "mse")
@@ -56,7 +60,7 @@ class DAggerConfig:
     """Episodes collected with the β-mixture in every iteration; paper 1000 (counted as episodes)."""
     counts_per_env: bool = False
     """Reference semantics of the two counts above: they count collection rounds over num_envs parallel envs, so
-    the reference collected num_envs x 1000 = 4000 episodes per phase (known_bugs.md #42). False = count episodes."""
+    the reference collected num_envs x 1000 = 4000 episodes per phase (docs/dagger.md). False = count episodes."""
     num_envs: int = 4
     """Parallel environments during collection (reference 4); the episode counts must be multiples of it."""
     buffer_size: int = 10_000
@@ -69,10 +73,10 @@ class DAggerConfig:
     """β of the first iteration: the probability that an environment follows the expert at a step; paper 1.0."""
     beta_schedule: Literal["linear", "constant-1"] = "linear"
     """'linear': β_k = beta * (1 - k / iterations) for iteration k = 0..iterations-1 (paper "Beta linear decay:
-    True"); 'constant-1': β = 1 in every iteration, i.e. behaviour cloning (what the reference ran, known_bugs #39)."""
+    True"); 'constant-1': β = 1 in every iteration, i.e. behaviour cloning (what the reference ran; deviations D1)."""
     loss: Literal["cross-entropy", "mse"] = "cross-entropy"
     """'cross-entropy' on the expert action (default); 'mse': mean squared error between the raw outputs and the
-    one-hot expert action, averaged over every element (the reference's loss, known_bugs.md #41)."""
+    one-hot expert action, averaged over every element (the reference's loss; docs/deviations.md, DAgger D3)."""
     lr: float = 1e-4
     """AdamW learning rate, constant (paper 1e-4, no decay)."""
     adam_eps: float = 1e-3
@@ -82,8 +86,8 @@ class DAggerConfig:
     max_grad_norm: float = 1.0
     """Global gradient-norm clip (paper 1)."""
     reference_expert: bool = False
-    """Firefighting: imitate the reference's expert, which only considers set partitions of the robots (known_bugs.md
-    #44); False = our expert, which considers every robot-to-fire assignment. Mining has one expert."""
+    """Imitate the reference code's expert (the task's ``reference_expert_options``; Firefighting: only set partitions
+    of the robots, docs/deviations.md, experts); False = our expert (Firefighting: every robot-to-fire assignment)."""
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -94,7 +98,7 @@ def beta_at(config: DAggerConfig, iteration) -> jax.Array:
     """β used for collection in ``iteration`` (0-based; traced or static).
 
     'linear' reaches ``beta / iterations`` in the last iteration, so every iteration still contains some expert
-    steps; the reference's coded rule ``β ← β(1 − k/10)`` was multiplicative (known_bugs.md #40) and never ran.
+    steps; the reference's coded rule ``β ← β(1 − k/10)`` was multiplicative (deviations D2) and never ran.
     """
     iteration = jnp.asarray(iteration, jnp.float32)
     if config.beta_schedule == "constant-1":
@@ -126,7 +130,7 @@ def imitation_loss(outputs, expert_actions, kind: str = "cross-entropy"):
     """Mean imitation loss of network ``outputs [..., A]`` against integer ``expert_actions [...]``.
 
     'cross-entropy': mean over labelled states of ``-log softmax(outputs)[a*]``.
-    'mse': ``mean((outputs - onehot(a*))^2)`` over states *and* actions (reference, policies_and_algorithms §10.3).
+    'mse': ``mean((outputs - onehot(a*))^2)`` over states *and* actions (the reference code's loss).
     """
     chex.assert_equal_shape_prefix((outputs, expert_actions), expert_actions.ndim)
     chex.assert_rank(outputs, expert_actions.ndim + 1)
@@ -163,7 +167,7 @@ def make_buffer(capacity: int, batch_size: int):
 
 
 def episode_length(env) -> int:
-    """Steps per episode (``max_steps``; one more with the reference's late episode end, known_bugs.md #8)."""
+    """Steps per episode (``max_steps``; one more with the reference's late episode end, docs/deviations.md)."""
     return env.max_steps + int(getattr(env, "reference_episode_end", False))
 
 
@@ -181,7 +185,7 @@ def collect(env, expert, network, params, beta, key, *, num_envs: int, num_round
 
     Returns:
       ``(trajectories, stats)``: a :class:`LabelledTrajectory` ``[num_rounds * num_envs, T, ...]`` and a dict of
-      per-episode ``team_return [M]`` and ``success [M]`` (the training episodes' own metrics, known_bugs.md #55).
+      per-episode ``team_return [M]`` and ``success [M]`` (the training episodes' own metrics, docs/dagger.md).
     """
     length = episode_length(env)
 
@@ -291,7 +295,7 @@ class DAggerState:
       buffer: flashbax item-buffer state of :class:`LabelledTrajectory` episodes.
       iteration: int32, DAgger iterations completed (selects β).
       key: PRNG key of the training stream.
-      train_team: ``[N, m]`` the seed's fixed team (``task.team_sampling="fixed-per-seed"``), else None.
+      team: ``[N, m]`` the seed's fixed team (``task.team_sampling="fixed-per-seed"``), else None.
     """
 
     params: Any
@@ -299,11 +303,11 @@ class DAggerState:
     buffer: Any
     iteration: jax.Array
     key: jax.Array
-    train_team: Any = None
+    team: Any = None
 
 
 class DAgger:
-    """DAgger for one task, expert and agent network; implements the engine's ``Algorithm`` protocol.
+    """DAgger for one :class:`~cashmarl.training.config.TrainConfig`; implements the engine's ``Algorithm`` protocol.
 
     One engine *update* is one whole DAgger iteration (collect with the β-mixture, aggregate, ``updates_per_iteration``
     gradient steps). Why not one gradient step per update with collection every N steps: the engine scans a
@@ -311,73 +315,73 @@ class DAgger:
     ``select`` under ``vmap`` that runs the collection at every step. An iteration per update keeps every update the
     same work and lets β and the parameters enter the collection as traced state.
 
-    Args:
-      config: the algorithm section.
-      train_env: environment drawing the training teams (collection, ID evaluation).
-      test_env: environment drawing the test teams (OOD evaluation); defaults to ``train_env``.
-      expert: ``policy(key, state) -> {agent: action}`` (``cashmarl.expert_policy``).
-      network: an ``AgentNetwork`` with a ``"logits"`` head (or any ``[..., A]`` output).
-      eval_episodes: greedy episodes per evaluation and team set.
-      seed_teams: ``[S, N, m]`` one fixed team per seed (``task.team_sampling="fixed-per-seed"``), else None.
+    Built from the config alone (:meth:`build`): the training (collection, ID evaluation) and test (OOD) envs of
+    ``config.task``, the task's expert (its registry entry), the agent network of ``config.network`` and, with
+    ``task.team_sampling="fixed-per-seed"``, seed i's fixed team :func:`cashmarl.training.seeding.seed_team`.
     """
 
-    def __init__(self, config: DAggerConfig, train_env, expert, network, *, test_env=None, eval_episodes: int = 32,
-                 seed_teams=None):
-        check_config(config)
+    @classmethod
+    def build(cls, config) -> "DAgger":
+        """The algorithm protocol's constructor (the same for every algorithm)."""
+        return cls(config)
+
+    def __init__(self, config):
         self.config = config
-        self.env = train_env
-        self.test_env = test_env if test_env is not None else train_env
-        self.expert = expert
-        self.network = network
-        self.episode_length = episode_length(train_env)
-        self.rounds_per_iteration = _rounds(config, config.trajectories_per_iteration, "trajectories_per_iteration")
-        self.episodes_per_iteration = self.rounds_per_iteration * config.num_envs
+        self.algo: DAggerConfig = config.algorithm
+        self.programs = ProgramCache()  # the engine's compiled programs of this object
+        algo = self.algo
+        check_config(algo)
+        self.env, self.test_env = rollout.make_task_envs(config.task)
+        self.expert = expert_for(config.task.name, algo.reference_expert)
+        self.agent_network = make_agent_network(agent_network_config(config), InputSpec.from_env(self.env))
+        self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
+        self.episode_length = episode_length(self.env)
+        self.rounds_per_iteration = _rounds(algo, algo.trajectories_per_iteration, "trajectories_per_iteration")
+        self.episodes_per_iteration = self.rounds_per_iteration * algo.num_envs
         self.env_steps_per_update = self.episodes_per_iteration * self.episode_length
         # Behaviour cloning: every step follows the expert, so the learner's forward pass in collection is skipped.
-        self.learner_acts = config.beta_schedule != "constant-1"
-        self.buffer = make_buffer(config.buffer_size, config.batch_size)
+        self.learner_acts = algo.beta_schedule != "constant-1"
+        self.buffer = make_buffer(algo.buffer_size, algo.batch_size)
         self.optimizer = optim.clipped(
-            optax.adamw(config.lr, eps=config.adam_eps, weight_decay=config.weight_decay), config.max_grad_norm
+            optax.adamw(algo.lr, eps=algo.adam_eps, weight_decay=algo.weight_decay), algo.max_grad_norm
         )
-        self.greedy = rollout.greedy_policy(network)
-        self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, eval_episodes)
-        # team_sampling="fixed-per-seed": seed i trains on seed_teams[i] only.
-        self.seed_teams = None if seed_teams is None else jnp.asarray(seed_teams, jnp.float32)
+        self.greedy = rollout.greedy_policy(self.agent_network)
+        self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, config.run.eval_episodes)
 
     # ---- collection and learning
     def _collect(self, params, beta, key, rounds, learner_acts, team):
         env = self.env if team is None else _FixedTeamEnv(self.env, team)
-        return collect(env, self.expert, self.network, params, beta, key, num_envs=self.config.num_envs,
+        return collect(env, self.expert, self.agent_network, params, beta, key, num_envs=self.algo.num_envs,
                        num_rounds=rounds, learner_acts=learner_acts)
 
     def loss(self, params, trajectories: LabelledTrajectory):
         """``(loss, accuracy)`` of the learner on whole labelled episodes ``[B, T, ...]``."""
-        outputs = learner_outputs(self.network, params, trajectories)
-        loss = imitation_loss(outputs, trajectories.expert_actions, self.config.loss)
+        outputs = learner_outputs(self.agent_network, params, trajectories)
+        loss = imitation_loss(outputs, trajectories.expert_actions, self.algo.loss)
         accuracy = jnp.mean(jnp.argmax(outputs, -1) == trajectories.expert_actions)
         return loss, accuracy
 
     def init(self, key, seed: int = 0) -> DAggerState:
         """Parameters, optimiser and a buffer holding the initial expert episodes of seed number ``seed`` (host
         side, never under vmap)."""
-        team = None
-        if self.seed_teams is not None:
-            if not 0 <= seed < self.seed_teams.shape[0]:
-                raise ValueError(f"seed {seed} has no fixed team; seed_teams holds {self.seed_teams.shape[0]}")
-            team = self.seed_teams[seed]
+        team = seeding.seed_team(self.env.teams, self.config.run, seed) if self.fixed_teams else None
         key_params, key_data, key_train = jax.random.split(key, 3)
-        params = self.network.init(key_params)  # outside vmap: orthogonal inits use QR (see docs/architecture.md)
-        buffer = _initial_buffer(self.env, self.expert, self.config, key_data, team)
+        params = self.agent_network.init(key_params)  # outside vmap: orthogonal inits use QR (docs/architecture.md)
+        buffer = _initial_buffer(self.env, self.expert, self.algo, key_data, team)
         return DAggerState(params=params, opt_state=self.optimizer.init(params), buffer=buffer,
-                           iteration=jnp.zeros((), jnp.int32), key=key_train, train_team=team)
+                           iteration=jnp.zeros((), jnp.int32), key=key_train, team=team)
+
+    def team(self, state: DAggerState):
+        """The seed's fixed training team ``[N, m]`` (``task.team_sampling="fixed-per-seed"``), else None."""
+        return state.team
 
     def update(self, state: DAggerState):
         """One DAgger iteration with the *current* β and parameters (both read from the traced state)."""
-        config = self.config
+        config = self.algo
         key, key_collect, key_train = jax.random.split(state.key, 3)
         beta = beta_at(config, state.iteration)
         trajectories, stats = self._collect(state.params, beta, key_collect, self.rounds_per_iteration,
-                                            self.learner_acts, state.train_team)
+                                            self.learner_acts, state.team)
         buffer = self.buffer.add(state.buffer, trajectories)
 
         def gradient_step(carry, step_key):
@@ -406,7 +410,7 @@ class DAgger:
 
     def evaluate(self, state: DAggerState, key):
         """Greedy (argmax) evaluation on the training (ID) and test (OOD) teams."""
-        return self._evaluate(state.params, key, state.train_team)
+        return self._evaluate(state.params, key, state.team)
 
     def policy(self):
         """``(params_of(train_state), greedy Policy)``."""
@@ -462,18 +466,29 @@ def _run_section(algorithm: DAggerConfig) -> dict:
             "checkpoint_interval": per_iteration, "eval_episodes": 32}
 
 
-def _team_section(architecture: str) -> dict:
-    # INDV (one network per robot) and RNN-ID (slot IDs) train each seed on one fixed team (known_bugs #57-58).
-    return {"task": {"team_sampling": "fixed-per-seed"}} if architecture in ("indv", "rnn-id") else {}
+# Paper widths (appendix Table "Hyperparameters for DAgger"): CASH GRU 2048 / hypernetwork 1024 (40M parameters),
+# RNN baselines (and INDV) 4096 (100M).
+PAPER_WIDTHS = (2048, 1024, 4096)
+
+
+def paper_network(task: str, architecture: str, num_agents: int | None = None) -> dict:
+    """The paper's DAgger learner: CASH H2048 / hypernetworks 1024, RNNs H4096, generated output layer, logits
+    head, encoder init scale 2.0. The paper trains no DAgger policy on 12-robot teams."""
+    del task
+    if num_agents is not None and num_agents >= 12:
+        raise ValueError("the paper trains no DAgger policy on 12-robot teams; use algorithm='qmix' or 'mappo'")
+    cash_hidden, hyper_hidden, rnn_hidden = PAPER_WIDTHS
+    return dict(hidden_dim=cash_hidden if architecture == "cash" else rnn_hidden, hyper_hidden_dim=hyper_hidden,
+                head="logits", generated_layer="output", encoder_init_scale=2.0)
 
 
 def paper_preset(task: str, architecture: str) -> dict:
     """The paper's DAgger: CASH GRU 2048 / hypernetwork 1024 (40M parameters), RNN baselines 4096 (100M); Table
     "Hyperparameters for DAgger" (10 iterations of 1000 episodes, 100 updates of 64 episodes). For accelerators."""
-    from cashmarl.training.config import paper_network_widths
+    from cashmarl.training.config import paper_network_widths, paper_team_section
 
     return {"network": paper_network_widths("dagger", task, architecture), "run": _run_section(DAggerConfig()),
-            **_team_section(architecture)}
+            **paper_team_section(architecture)}
 
 
 def cpu_preset(task: str, architecture: str) -> dict:
@@ -482,9 +497,11 @@ def cpu_preset(task: str, architecture: str) -> dict:
     networks and budget need a larger step than the paper's 1e-4)."""
     del task
     hidden, hyper = CPU_WIDTHS["cash" if architecture == "cash" else "rnn"]
+    from cashmarl.training.config import paper_team_section
+
     algorithm = DAggerConfig(**CPU_ALGORITHM)
     return {"network": {"hidden_dim": hidden, "hyper_hidden_dim": hyper}, "algorithm": dict(CPU_ALGORITHM),
-            "run": _run_section(algorithm), **_team_section(architecture)}
+            "run": _run_section(algorithm), **paper_team_section(architecture)}
 
 
 PRESETS = {"paper": paper_preset, "cpu": cpu_preset}
@@ -504,41 +521,23 @@ def check(config) -> None:
         )
 
 
+@functools.lru_cache(maxsize=16)
 def expert_for(task: str, reference_expert: bool = False):
-    """The task's expert (``cashmarl.expert_policy``); ``reference_expert`` picks the reference's Firefighting
-    expert (set partitions only, known_bugs.md #44)."""
-    import cashmarl
-
-    if task == "firefighting":
-        return cashmarl.expert_policy(task, assignment="reference" if reference_expert else "all")
-    return cashmarl.expert_policy(task)
+    """The task's expert from its registry entry; ``reference_expert`` adds the entry's
+    ``reference_expert_options`` (Firefighting: the reference's set-partition expert). Cached, so DAgger instances of
+    one task share one expert function (and the compiled initial collection keyed on it)."""
+    return task_entry(task).make_expert(reference=reference_expert)
 
 
-_TEAM_STREAM = 0x7EA3  # folded into the base seed's key to draw the per-seed fixed teams
-
-
-def build(config) -> DAgger:
-    """The engine's builder: a :class:`DAgger` for a validated TrainConfig."""
-    from cashmarl.networks import InputSpec, make_agent_network
-    from cashmarl.tasks.teams import per_seed_teams
-    from cashmarl.training.config import agent_network_config
-
-    train_env, test_env = rollout.make_task_envs(config.task)
-    network = make_agent_network(agent_network_config(config), InputSpec.from_env(train_env))
-    seed_teams = None
-    if config.task.team_sampling == "fixed-per-seed":
-        team_key = jax.random.fold_in(jax.random.PRNGKey(config.run.seed), _TEAM_STREAM)
-        seed_teams = per_seed_teams(train_env.teams, config.run.num_seeds, team_key)
-    return DAgger(config.algorithm, train_env, expert_for(config.task.name, config.algorithm.reference_expert),
-                  network, test_env=test_env, eval_episodes=config.run.eval_episodes, seed_teams=seed_teams)
+build = DAgger.build
 
 
 def _register():
     from cashmarl.training.config import AlgorithmEntry, register_algorithm
 
     return register_algorithm(
-        AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=build, preset=paper_preset,
-                       presets={"cpu": cpu_preset}, check=check)
+        AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=DAgger.build, preset=paper_preset,
+                       presets={"cpu": cpu_preset}, check=check, network=paper_network)
     )
 
 

@@ -12,7 +12,8 @@ minibatches, each a random subset of envs (whole teams) with their full sequence
 References:
   Yu et al., "The Surprising Effectiveness of PPO in Cooperative Multi-Agent Games", NeurIPS 2022 (MAPPO).
   Schulman et al., "Proximal Policy Optimization Algorithms", 2017.
-  Fu et al., CASH, CoRL 2025, appendix "MAPPO" (hyperparameter table); policies_and_algorithms.md §2.3, §4, §9.
+  Fu et al., CASH, CoRL 2025, appendix "MAPPO" (hyperparameter table; the paper's reference code GT-STAR-Lab/CASH
+  for what the table leaves open, docs/mappo.md).
 """
 
 from __future__ import annotations
@@ -30,15 +31,16 @@ from flax import struct
 from cashmarl.algorithms.targets import generalized_advantage_estimates
 from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_agent_network, make_critic
 from cashmarl.tasks.base import PolicyInputs
-from cashmarl.tasks.teams import per_seed_teams
 from cashmarl.training import optim
 from cashmarl.training import rollout as shared_rollout
-from cashmarl.training.config import agent_network_config, paper_network_widths
+from cashmarl.training import seeding
+from cashmarl.training.engine import ProgramCache
+from cashmarl.training.config import agent_network_config, architecture_of, paper_network_widths, paper_team_section
 
 
 @dataclass(frozen=True)
 class MAPPOConfig:
-    """MAPPO hyperparameters; defaults = the paper's Table "MAPPO" and the reference code (policies §9)."""
+    """MAPPO hyperparameters; defaults = the paper's Table "MAPPO" and its reference code (docs/mappo.md)."""
 
     num_envs: int = 16
     """Parallel environments per update (reference NUM_ENVS 16)."""
@@ -46,7 +48,7 @@ class MAPPOConfig:
     """Steps per env per update (reference NUM_STEPS 50 = one whole episode; env steps/update = num_envs x this)."""
     windows_cross_episodes: bool = False
     """False: rollout_length must be a multiple of the episode length, so windows hold whole episodes (our episodes
-    end on step 50; known_bugs.md #8). True: any rollout_length; windows carry on across episode boundaries, with
+    end on step 50; docs/deviations.md, tasks). True: any rollout_length; windows carry on across episode boundaries, with
     hidden states carried between updates and the critic bootstrapping the cut (the reference's behaviour)."""
     update_epochs: int = 4
     """Passes over each rollout (paper 4)."""
@@ -76,10 +78,11 @@ class MAPPOConfig:
     """Normalise advantages to zero mean / unit std per minibatch (reference)."""
     critic_hidden_dim: int = 0
     """Critic width (encoder, GRU, hidden layer); 0 = the actor's hidden_dim, as in the reference runs (CASH 32,
-    RNNs 128; known_bugs.md #29)."""
+    RNNs 128; docs/deviations.md, "MAPPO FC / GRU widths")."""
     critic_capabilities: Literal["auto", "always", "never"] = "auto"
-    """Does the critic's world state include capabilities? 'auto': iff the actor's architecture sees them (cash,
-    rnn-exp, indv yes; rnn-imp, rnn-id zeroed, as the reference's capability_aware=False runs)."""
+    """Does the critic's world state include capabilities? 'auto': iff the actor's architecture sees them
+    (``Architecture.sees_capabilities``: cash, rnn-exp, indv yes; rnn-imp, rnn-id zeroed, as the reference's
+    capability-unaware runs)."""
     generated_layer: Literal["hidden", "output"] = "hidden"
     """Which CASH decoder layer the Hyper Adapter generates: 'hidden' (reference MAPPO actor: generated H x H layer,
     ReLU, static Dense(5)) or 'output' (as QMIX/DAgger). The baselines always have a static hidden layer."""
@@ -251,7 +254,7 @@ def _check_config(algo: MAPPOConfig, max_steps: int) -> None:
 
 def actor_network_config(config) -> AgentNetworkConfig:
     """The MAPPO actor of a TrainConfig: the paper's MAPPO network (logits head, generated *hidden* layer for CASH,
-    encoder init sqrt 2; policies §2.3, §3.2) with the config's network fields."""
+    encoder init sqrt 2; docs/mappo.md) with the config's network fields."""
     network = agent_network_config(config)
     if network.architecture.value == "cash":
         network = dataclasses.replace(network, generated_layer=config.algorithm.generated_layer)
@@ -261,17 +264,23 @@ def actor_network_config(config) -> AgentNetworkConfig:
 class MAPPO:
     """MAPPO for one :class:`~cashmarl.training.config.TrainConfig`; the engine drives it.
 
+    * :meth:`build` ``(config) -> MAPPO`` — the constructor of the algorithm protocol.
     * :meth:`init` ``(key, seed_index) -> MAPPOState`` — per seed, on the host, outside ``vmap`` (orthogonal init).
     * :meth:`update` ``(state) -> (state, metrics)`` — pure; one rollout + PPO epochs; vmapped over seeds.
     * :meth:`evaluate` ``(state, key) -> metrics`` — greedy (mode) ID and OOD evaluation via the shared rollout.
+    * :attr:`agent_network` (the actor) and :meth:`team` ``(state)`` — what evaluation and rendering use.
     """
 
-    def __init__(self, config, train_env=None, test_env=None):
+    @classmethod
+    def build(cls, config) -> "MAPPO":
+        """The algorithm protocol's constructor (the same for every algorithm)."""
+        return cls(config)
+
+    def __init__(self, config):
         self.config = config
         self.algo: MAPPOConfig = config.algorithm
-        if train_env is None or test_env is None:
-            train_env, test_env = shared_rollout.make_task_envs(config.task)
-        self.env, self.test_env = train_env, test_env
+        self.programs = ProgramCache()  # the engine's compiled programs of this object
+        self.env, self.test_env = shared_rollout.make_task_envs(config.task)
         _check_config(self.algo, self.env.max_steps)
         self.num_agents = self.env.num_agents
         self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
@@ -282,7 +291,7 @@ class MAPPO:
         self.critic = make_critic(CriticConfig(hidden_dim=critic_width), self.state_dim)
         see = self.algo.critic_capabilities
         self.critic_sees_capabilities = see == "always" or (
-            see == "auto" and config.network.architecture in ("cash", "rnn-exp", "indv")
+            see == "auto" and architecture_of(config.network.architecture).sees_capabilities
         )
         self.env_steps_per_update = self.algo.num_envs * self.algo.rollout_length
         # Same rounding as the engine (ceil), so the LR reaches 0 exactly at the engine's last update.
@@ -300,7 +309,6 @@ class MAPPO:
         self.critic_optimiser = optim.clipped(optax.adam(critic_schedule, eps=self.algo.adam_eps),
                                               self.algo.max_grad_norm)
         self.greedy = shared_rollout.greedy_policy(self.actor)  # argmax logits = the categorical's mode
-        self._seed_teams = None
         self._init_actor = jax.jit(self.actor.init)
         self._init_critic = jax.jit(self.critic.init)
         self._init_envs = jax.jit(self._reset)
@@ -314,27 +322,20 @@ class MAPPO:
         return jax.tree.map(lambda leaf: jnp.zeros(leaf.shape, leaf.dtype), shapes)
 
     # ------------------------------------------------------------------------------------------------- init
-    def team_for_seed(self, key: jax.Array, seed: int | None = None) -> jax.Array:
-        """The fixed training team ``[N, m]`` of seed ``seed`` (team_sampling='fixed-per-seed').
+    @property
+    def agent_network(self):
+        """The actor: the agent network that acts (the algorithm protocol's name for it)."""
+        return self.actor
 
-        Seed i gets row i of ``per_seed_teams`` drawn with the same key as QMIX's, so both algorithms train seed i
-        on the same team (distinct teams across seeds where the set allows). Without a seed index the team is drawn
-        from ``key``.
-        """
-        run = self.config.run
-        if seed is None:
-            return self.env.teams.sample(jax.random.fold_in(key, 7919))
-        if not 0 <= seed < run.num_seeds:
-            raise ValueError(f"seed={seed} is out of range; this run has seeds 0..{run.num_seeds - 1}")
-        if self._seed_teams is None:
-            self._seed_teams = per_seed_teams(self.env.teams, run.num_seeds, jax.random.PRNGKey(run.seed + 7919))
-        return self._seed_teams[seed]
+    def team(self, state: MAPPOState):
+        """The seed's fixed training team ``[N, m]`` (``task.team_sampling="fixed-per-seed"``), else None."""
+        return state.team if self.fixed_teams else None
 
-    def init(self, key: jax.Array, seed: int | None = None) -> MAPPOState:
+    def init(self, key: jax.Array, seed: int = 0) -> MAPPOState:
         """Seed ``seed``'s initial state (the engine passes the index). Host-side, outside ``vmap`` (orthogonal
-        inits use QR)."""
+        inits use QR). A fixed team is :func:`cashmarl.training.seeding.seed_team`, as for every algorithm."""
         team = (
-            self.team_for_seed(key, seed)
+            seeding.seed_team(self.env.teams, self.config.run, seed)
             if self.fixed_teams
             else jnp.zeros((self.num_agents, self.env.num_capabilities), jnp.float32)
         )
@@ -367,7 +368,7 @@ class MAPPO:
 
     # ---------------------------------------------------------------------------------------------- rollout
     def world_state(self, inputs: PolicyInputs) -> jax.Array:
-        """The critic's input ``[..., S]``: every robot's observation and (if seen) capabilities (policies §4)."""
+        """The critic's input ``[..., S]``: every robot's observation and (if seen) capabilities (docs/mappo.md)."""
         if not self.critic_sees_capabilities:
             inputs = inputs.replace(
                 capabilities=jnp.zeros_like(inputs.capabilities),
@@ -405,7 +406,7 @@ class MAPPO:
                 _, env_state, rewards, dones, info = jax.vmap(env.step)(env_keys, env_state, actions)
             rewards = jnp.stack([rewards[agent] for agent in env.agents], axis=-1)
             done = dones["__all__"]
-            episode_return = episode_return + rewards.sum(-1)  # known_bugs #38: sum over robots and steps
+            episode_return = episode_return + rewards.sum(-1)  # sum over robots and steps (no 1/N scaling)
             transition = Transition(
                 inputs=inputs,
                 world_state=world,
@@ -560,7 +561,7 @@ class MAPPO:
         """Greedy (mode) evaluation on training (ID) and test (OOD) teams; pure, vmappable over seeds."""
         episodes = episodes or self.config.run.eval_episodes
         evaluator = shared_rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, episodes)
-        return evaluator(state.actor_params, key, state.team if self.fixed_teams else None)
+        return evaluator(state.actor_params, key, self.team(state))
 
     def policy(self):
         """``(params_of(state), greedy Policy)``: the trained actor for ``cashmarl eval`` / rendering."""
@@ -573,19 +574,33 @@ class MAPPO:
 EPISODE_LENGTH = 50  # every task's max_steps (the engine's TaskConfig has no episode-length option)
 
 
+# Paper widths (appendix "MAPPO"; Table "scale-hyperparams" for 12 robots): (CASH GRU, CASH hypernetwork hidden,
+# RNN baselines' FC = GRU); INDV uses the RNN widths (the paper records none).
+PAPER_WIDTHS = (32, 16, 128)
+PAPER_WIDTHS_12_ROBOTS = {"firefighting": (64, 32, 256), "mining": (64, 32, 256)}
+
+
+def paper_network(task: str, architecture: str, num_agents: int | None = None) -> dict:
+    """The paper's MAPPO actor: CASH GRU 32 with a generated hidden layer and hypernetworks 16 wide, RNNs 128,
+    logits head, static ``Dense(A, orth 0.01)`` output, encoder init scale sqrt 2."""
+    large = num_agents is not None and num_agents >= 12
+    cash_hidden, hyper_hidden, rnn_hidden = PAPER_WIDTHS_12_ROBOTS.get(task, PAPER_WIDTHS) if large else PAPER_WIDTHS
+    return dict(hidden_dim=cash_hidden if architecture == "cash" else rnn_hidden, hyper_hidden_dim=hyper_hidden,
+                head="logits", generated_layer="hidden", encoder_init_scale=math.sqrt(2.0))
+
+
 def paper_preset(task: str, architecture: str) -> dict:
-    """Paper MAPPO settings for ``task × architecture`` (appendix "MAPPO"; policies_and_algorithms.md §2.3, §3.2, §9).
+    """Paper MAPPO settings for ``task × architecture`` (appendix "MAPPO"; docs/mappo.md).
 
     CASH: actor GRU 32, hypernetworks 16 wide, critic 32 wide (the CASH runs set FC = GRU = 32, which shrinks the
-    critic too; known_bugs #29). RNN-EXP / RNN-IMP / RNN-ID / INDV: 128. Weight-hypernet init 0.2, 10e6 env steps,
-    16 greedy test episodes per evaluation (reference MAPPO tests on 16 envs). INDV and RNN-ID train each seed on one fixed team (known_bugs #57, #58).
+    critic too). RNN-EXP / RNN-IMP / RNN-ID / INDV: 128. Weight-hypernet init 0.2, 10e6 env steps, 16 greedy test
+    episodes per evaluation (the reference MAPPO tests on 16 envs). INDV and RNN-ID train each seed on one fixed team.
     """
     preset = {
         "network": {**paper_network_widths("mappo", task, architecture), "hyper_init_scale": 0.2},
         "run": {"total_timesteps": 10_000_000, "eval_episodes": 16},
     }
-    if architecture in ("indv", "rnn-id"):
-        preset["task"] = {"team_sampling": "fixed-per-seed"}
+    preset.update(paper_team_section(architecture))
     return preset
 
 
@@ -611,16 +626,15 @@ def check_config(config) -> None:
         raise ValueError("algorithm.generated_layer='output' applies to architecture 'cash' only")
 
 
-def build(config) -> MAPPO:
-    """The engine's builder: a :class:`MAPPO` for a validated TrainConfig."""
-    return MAPPO(config)
+build = MAPPO.build
 
 
 def _register():
     from cashmarl.training.config import AlgorithmEntry, register_algorithm
 
     return register_algorithm(
-        AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=build, preset=paper_preset, check=check_config)
+        AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=MAPPO.build, preset=paper_preset,
+                       check=check_config, network=paper_network)
     )
 
 

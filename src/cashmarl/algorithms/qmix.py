@@ -13,8 +13,9 @@ Loss per sampled episode (time-major, ``T = 50`` transitions)::
     loss             = mean_t,b 0.5 (Q_tot − stopgrad(G_t))²
 
 References:
-  Rashid et al., "QMIX", ICML 2018; policies_and_algorithms.md §8 (every hyperparameter); known_bugs.md §D
-  (#33–37, what we correct); docs/deviations.md (qmix).
+  Rashid et al., "QMIX", ICML 2018; Fu et al., CASH, CoRL 2025, appendix Table "Hyperparameters for QMix"
+  (every hyperparameter, as in the paper's reference code GT-STAR-Lab/CASH); docs/deviations.md (QMIX: what we
+  correct and why).
 """
 
 from __future__ import annotations
@@ -33,10 +34,11 @@ from cashmarl.algorithms.targets import td_lambda_returns
 from cashmarl.networks.agents import InputSpec, make_agent_network
 from cashmarl.networks.mixer import QMixer
 from cashmarl.tasks.base import PolicyInputs
-from cashmarl.tasks.teams import per_seed_teams
 from cashmarl.training import config as config_lib
 from cashmarl.training import optim
 from cashmarl.training import rollout
+from cashmarl.training import seeding
+from cashmarl.training.engine import ProgramCache
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,8 @@ class QMIXConfig:
     """ε after annealing."""
     epsilon_anneal_transitions: int = 800_000
     """Env transitions (summed over envs) over which ε anneals linearly. The paper's "anneal time 100000" counts the
-    reference's per-env step counter (+50 per update of 8 envs), i.e. 800,000 transitions (known_bugs.md #34)."""
+    reference code's per-env step counter (+50 per update of 8 envs), i.e. 800,000 transitions (docs/deviations.md,
+    QMIX 2)."""
     mixer_embed_dim: int = 32
     """Mixer embedding width E (paper 32)."""
     mixer_hypernet_hidden: int = 64
@@ -81,8 +84,8 @@ class QMIXConfig:
     double_q: bool = True
     """Double Q-learning: the online network picks the next actions, the target network evaluates them."""
     mixer_zero_capabilities: bool | None = None
-    """Zero the capability entries of the mixer's global state; None = only for rnn-imp and rnn-id (the reference's
-    capability-unaware runs gave the mixer no capabilities)."""
+    """Zero the capability entries of the mixer's global state; None = unless the architecture sees capabilities
+    (``Architecture.sees_capabilities``: zeroed for rnn-imp and rnn-id, as the reference's capability-unaware runs)."""
 
 
 @struct.dataclass
@@ -93,69 +96,70 @@ class QMIXState:
     target_params: dict
     opt_state: Any
     buffer: Any
-    rng: jax.Array
+    key: jax.Array
     update: jax.Array
     team: jax.Array  # [N, m] this seed's fixed training team ('fixed-per-seed'); unused with 'resample'
 
 
-def epsilon_at(qc: QMIXConfig, transitions):
+def epsilon_at(algo: QMIXConfig, transitions):
     """ε after ``transitions`` env transitions: linear from ``epsilon_start`` to ``epsilon_finish``, then flat."""
-    fraction = jnp.clip(jnp.asarray(transitions, jnp.float32) / qc.epsilon_anneal_transitions, 0.0, 1.0)
-    return qc.epsilon_start + fraction * (qc.epsilon_finish - qc.epsilon_start)
+    fraction = jnp.clip(jnp.asarray(transitions, jnp.float32) / algo.epsilon_anneal_transitions, 0.0, 1.0)
+    return algo.epsilon_start + fraction * (algo.epsilon_finish - algo.epsilon_start)
 
 
 class QMIX:
     """QMIX on the shared engine (see :class:`cashmarl.training.engine.Algorithm`)."""
 
+    @classmethod
+    def build(cls, config: config_lib.TrainConfig) -> "QMIX":
+        """The algorithm protocol's constructor (the same for every algorithm)."""
+        return cls(config)
+
     def __init__(self, config: config_lib.TrainConfig):
         self.config = config
-        qc: QMIXConfig = config.algorithm
-        self.qc = qc
+        algo: QMIXConfig = config.algorithm
+        self.algo = algo
+        self.programs = ProgramCache()  # the engine's compiled programs of this object
         self.train_env, self.test_env = rollout.make_task_envs(config.task)
         env = self.train_env
         self.num_agents = env.num_agents
         self.max_steps = env.max_steps
-        self.env_steps_per_update = qc.num_envs * env.max_steps
+        self.env_steps_per_update = algo.num_envs * env.max_steps
         self.num_updates = max(1, math.ceil(config.run.total_timesteps / self.env_steps_per_update))
-        self.network = make_agent_network(config_lib.agent_network_config(config), InputSpec.from_env(env))
+        self.agent_network = make_agent_network(config_lib.agent_network_config(config), InputSpec.from_env(env))
         self.mixer = QMixer(
             num_agents=env.num_agents,
-            embed_dim=qc.mixer_embed_dim,
-            hypernet_hidden=qc.mixer_hypernet_hidden,
-            init_scale=qc.mixer_init_scale,
+            embed_dim=algo.mixer_embed_dim,
+            hypernet_hidden=algo.mixer_hypernet_hidden,
+            init_scale=algo.mixer_init_scale,
         )
         self.state_dim = env.global_state_dim
-        zero_caps = qc.mixer_zero_capabilities
-        arch = config.network.architecture
-        self.mixer_zero_capabilities = arch in ("rnn-imp", "rnn-id") if zero_caps is None else zero_caps
+        zero_caps = algo.mixer_zero_capabilities
+        sees = config_lib.architecture_of(config.network.architecture).sees_capabilities
+        self.mixer_zero_capabilities = not sees if zero_caps is None else zero_caps
         self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
-        if self.fixed_teams:
-            # Seed i trains on team i of a deterministic draw from the training teams (known_bugs.md #57).
-            self.seed_teams = per_seed_teams(
-                env.teams, config.run.num_seeds, jax.random.PRNGKey(config.run.seed + 7919)
-            )
 
         # Episodes as buffer items: one item = one whole episode, [T, ...] (reference: flashbax trajectory buffer).
-        rows = max(1, qc.buffer_size // qc.num_envs)
+        rows = max(1, algo.buffer_size // algo.num_envs)
         self.buffer = fbx.make_trajectory_buffer(
-            add_batch_size=qc.num_envs,
-            sample_batch_size=qc.batch_size,
+            add_batch_size=algo.num_envs,
+            sample_batch_size=algo.batch_size,
             sample_sequence_length=1,
             period=1,
-            # Sample only once a whole batch of distinct episodes is stored (known_bugs.md #36).
-            min_length_time_axis=max(1, math.ceil(qc.batch_size / qc.num_envs)),
+            # Sample only once a whole batch of distinct episodes is stored (docs/deviations.md, QMIX 3).
+            min_length_time_axis=max(1, math.ceil(algo.batch_size / algo.num_envs)),
             max_length_time_axis=rows,
         )
         schedule = (
-            optax.linear_schedule(qc.lr, 0.0, self.num_updates) if qc.lr_linear_decay else optax.constant_schedule(qc.lr)
+            optax.linear_schedule(algo.lr, 0.0, self.num_updates) if algo.lr_linear_decay else optax.constant_schedule(algo.lr)
         )
         self.optimizer = optim.clipped(
-            optax.adamw(learning_rate=schedule, eps=qc.adam_eps, weight_decay=qc.weight_decay), qc.max_grad_norm
+            optax.adamw(learning_rate=schedule, eps=algo.adam_eps, weight_decay=algo.weight_decay), algo.max_grad_norm
         )
         # jit (one seed, never vmapped): one compile instead of hundreds of tiny op-by-op kernels per seed.
         self._init_jit = jax.jit(self._init_state)
         self.evaluator = rollout.make_id_ood_evaluator(
-            self.train_env, self.test_env, rollout.greedy_policy(self.network), config.run.eval_episodes
+            self.train_env, self.test_env, rollout.greedy_policy(self.agent_network), config.run.eval_episodes
         )
 
     # ------------------------------------------------------------------------------------------------ state
@@ -175,7 +179,7 @@ class QMIX:
 
     def _init_state(self, key, team) -> QMIXState:
         key_agent, key_mixer, key_run = jax.random.split(key, 3)
-        agent_params = self.network.init(key_agent)
+        agent_params = self.agent_network.init(key_agent)
         mixer_params = self.mixer.init(key_mixer, jnp.zeros((1, self.num_agents)), jnp.zeros((1, self.state_dim)))
         params = {"agent": agent_params, "mixer": mixer_params}
         return QMIXState(
@@ -183,7 +187,7 @@ class QMIX:
             target_params=jax.tree.map(jnp.copy, params),
             opt_state=self.optimizer.init(params),
             buffer=self.buffer.init(self._example_episode()),
-            rng=key_run,
+            key=key_run,
             update=jnp.zeros((), jnp.int32),
             team=team,
         )
@@ -191,14 +195,14 @@ class QMIX:
     def init(self, key, seed: int = 0) -> QMIXState:
         """Host-side, per seed: one jit-compiled program (never vmapped: orthogonal inits use QR)."""
         if self.fixed_teams:
-            team = self.seed_teams[seed]
+            team = seeding.seed_team(self.train_env.teams, self.config.run, seed)
         else:
             team = jnp.zeros((self.num_agents, self.train_env.num_capabilities), jnp.float32)
         return self._init_jit(key, team)
 
     # ------------------------------------------------------------------------------------------------ acting
     def _exploring_policy(self, epsilon) -> rollout.Policy:
-        network, num_actions = self.network, self.train_env.num_actions
+        network, num_actions = self.agent_network, self.train_env.num_actions
 
         def act(params, carry, inputs, resets, key):
             carry, q_values = network.step(params, carry, inputs, resets)
@@ -212,10 +216,14 @@ class QMIX:
 
     def policy(self):
         """``(params_of, greedy policy)``."""
-        return (lambda state: state.params["agent"]), rollout.greedy_policy(self.network)
+        return (lambda state: state.params["agent"]), rollout.greedy_policy(self.agent_network)
+
+    def team(self, state: QMIXState):
+        """The seed's fixed training team ``[N, m]`` (``task.team_sampling="fixed-per-seed"``), else None."""
+        return state.team if self.fixed_teams else None
 
     def evaluate(self, state: QMIXState, key) -> dict:
-        return self.evaluator(state.params["agent"], key, state.team if self.fixed_teams else None)
+        return self.evaluator(state.params["agent"], key, self.team(state))
 
     # ------------------------------------------------------------------------------------------------ learning
     def _mixer_state(self, inputs: PolicyInputs):
@@ -228,19 +236,19 @@ class QMIX:
 
     def loss(self, params, target_params, episodes):
         """TD(λ) QMIX loss on a batch of episodes (time-major ``[T, B, ...]``); returns (loss, aux metrics)."""
-        qc = self.qc
+        algo = self.algo
         inputs = episodes["inputs"]
         steps, batch = episodes["team_rewards"].shape
         resets = jnp.zeros((steps, batch), bool).at[0].set(True)
-        carry = self.network.initial_carry((batch,))
+        carry = self.agent_network.initial_carry((batch,))
         # Two separate unrolls: stacking online and target parameters on a vmap axis (one scan) measured 1.4-1.6x
         # slower per gradient step and slower to compile on this CPU, because the backward pass then also runs
         # through the target half.
-        _, q_online = self.network.unroll(params["agent"], carry, inputs, resets)  # [T, B, N, A]
-        _, q_target = self.network.unroll(jax.lax.stop_gradient(target_params["agent"]), carry, inputs, resets)
+        _, q_online = self.agent_network.unroll(params["agent"], carry, inputs, resets)  # [T, B, N, A]
+        _, q_target = self.agent_network.unroll(jax.lax.stop_gradient(target_params["agent"]), carry, inputs, resets)
         actions = episodes["actions"][..., None]
         chosen_q = jnp.take_along_axis(q_online, actions, axis=-1)[..., 0]  # [T, B, N]
-        if qc.double_q:
+        if algo.double_q:
             next_actions = jnp.argmax(jax.lax.stop_gradient(q_online[1:]), axis=-1)[..., None]
         else:
             next_actions = jnp.argmax(q_target[1:], axis=-1)[..., None]
@@ -251,23 +259,23 @@ class QMIX:
         # After the episode's last transition there is no next state: bootstrap 0 (dones[-1] is true as well).
         next_values = jnp.concatenate([next_q_tot, jnp.zeros((1, batch), next_q_tot.dtype)], axis=0)
         targets = td_lambda_returns(
-            episodes["team_rewards"], next_values, episodes["dones"], qc.gamma, qc.td_lambda
+            episodes["team_rewards"], next_values, episodes["dones"], algo.gamma, algo.td_lambda
         )
         td_error = q_tot - jax.lax.stop_gradient(targets)
         loss = 0.5 * jnp.mean(td_error**2)
         return loss, {"q_tot": q_tot.mean(), "td_target": targets.mean()}
 
     def update(self, state: QMIXState):
-        qc = self.qc
-        rng, key_collect, key_sample = jax.random.split(state.rng, 3)
-        epsilon = epsilon_at(qc, state.update * self.env_steps_per_update)
+        algo = self.algo
+        key, key_collect, key_sample = jax.random.split(state.key, 3)
+        epsilon = epsilon_at(algo, state.update * self.env_steps_per_update)
         collected = rollout.rollout_episodes(
             self.train_env,
             self._exploring_policy(epsilon),
             state.params["agent"],
             key_collect,
-            qc.num_envs,
-            teams=state.team if self.fixed_teams else None,
+            algo.num_envs,
+            teams=self.team(state),
         )
         episode_batch = {
             "inputs": collected.inputs,
@@ -295,14 +303,14 @@ class QMIX:
 
         params, opt_state, learn_metrics = jax.lax.cond(self.buffer.can_sample(buffer), learn, wait, None)
         update = state.update + 1
-        copy_target = update % qc.target_update_interval == 0
+        copy_target = update % algo.target_update_interval == 0
         target_params = jax.tree.map(
             lambda online, target: jnp.where(copy_target, online, target), params, state.target_params
         )
         train_metrics = {k: v.mean() for k, v in rollout.episode_metrics(collected).items()}
         metrics = {**learn_metrics, **train_metrics, "epsilon": epsilon}
         new_state = state.replace(
-            params=params, target_params=target_params, opt_state=opt_state, buffer=buffer, rng=rng, update=update
+            params=params, target_params=target_params, opt_state=opt_state, buffer=buffer, key=key, update=update
         )
         return new_state, metrics
 
@@ -310,32 +318,46 @@ class QMIX:
 # ---------------------------------------------------------------------------------------------------- registry
 
 
+# Paper widths (appendix Table "Hyperparameters for QMix"; Table "scale-hyperparams" for 12 robots):
+# (CASH hidden, CASH hypernetwork hidden, RNN baselines' hidden); INDV uses the RNN widths (the paper records none).
+PAPER_WIDTHS = (64, 32, 128)
+PAPER_WIDTHS_12_ROBOTS = {"firefighting": (64, 32, 128), "mining": (128, 64, 256)}
+
+
+def paper_network(task: str, architecture: str, num_agents: int | None = None) -> dict:
+    """The paper's QMIX agent network: CASH H64 / hypernetworks 32, RNNs H128 (12 robots: Table
+    "scale-hyperparams"), generated output layer, Q head, encoder init scale 2.0."""
+    large = num_agents is not None and num_agents >= 12
+    cash_hidden, hyper_hidden, rnn_hidden = PAPER_WIDTHS_12_ROBOTS.get(task, PAPER_WIDTHS) if large else PAPER_WIDTHS
+    return dict(hidden_dim=cash_hidden if architecture == "cash" else rnn_hidden, hyper_hidden_dim=hyper_hidden,
+                head="q", generated_layer="output", encoder_init_scale=2.0)
+
+
 def preset(task: str, architecture: str) -> dict:
-    """Paper settings for QMIX × task × architecture (policies_and_algorithms.md §8.1, §7, §11)."""
+    """Paper settings for QMIX × task × architecture (appendix Table "Hyperparameters for QMix")."""
     widths = config_lib.paper_network_widths("qmix", task, architecture)
     overrides: dict = {"network": widths, "run": {"total_timesteps": 5_000_000, "eval_interval": 50_000}}
-    if architecture in ("indv", "rnn-id"):
-        # Paper: INDV/RNN-ID train each seed on a single fixed team (known_bugs.md #57-58).
-        overrides["task"] = {"team_sampling": "fixed-per-seed"}
+    # Paper: INDV/RNN-ID train each seed on a single fixed team.
+    overrides.update(config_lib.paper_team_section(architecture))
     return overrides
 
 
 def _check(config: config_lib.TrainConfig) -> None:
-    qc: QMIXConfig = config.algorithm
+    algo: QMIXConfig = config.algorithm
     for name in ("num_envs", "buffer_size", "batch_size", "epsilon_anneal_transitions", "mixer_embed_dim",
                  "mixer_hypernet_hidden", "target_update_interval"):
-        if getattr(qc, name) < 1:
-            raise ValueError(f"algorithm.{name} must be >= 1, got {getattr(qc, name)}")
+        if getattr(algo, name) < 1:
+            raise ValueError(f"algorithm.{name} must be >= 1, got {getattr(algo, name)}")
     for name in ("lr", "max_grad_norm", "adam_eps"):
-        if getattr(qc, name) <= 0:
-            raise ValueError(f"algorithm.{name} must be > 0, got {getattr(qc, name)}")
+        if getattr(algo, name) <= 0:
+            raise ValueError(f"algorithm.{name} must be > 0, got {getattr(algo, name)}")
     for name in ("gamma", "td_lambda", "epsilon_start", "epsilon_finish"):
-        if not 0.0 <= getattr(qc, name) <= 1.0:
-            raise ValueError(f"algorithm.{name} must be in [0, 1], got {getattr(qc, name)}")
-    if qc.batch_size > qc.buffer_size:
-        raise ValueError(f"algorithm.batch_size={qc.batch_size} exceeds algorithm.buffer_size={qc.buffer_size}")
-    if qc.buffer_size < qc.num_envs:
-        raise ValueError(f"algorithm.buffer_size={qc.buffer_size} is smaller than algorithm.num_envs={qc.num_envs}")
+        if not 0.0 <= getattr(algo, name) <= 1.0:
+            raise ValueError(f"algorithm.{name} must be in [0, 1], got {getattr(algo, name)}")
+    if algo.batch_size > algo.buffer_size:
+        raise ValueError(f"algorithm.batch_size={algo.batch_size} exceeds algorithm.buffer_size={algo.buffer_size}")
+    if algo.buffer_size < algo.num_envs:
+        raise ValueError(f"algorithm.buffer_size={algo.buffer_size} is smaller than algorithm.num_envs={algo.num_envs}")
 
 
 def make_train(config: config_lib.TrainConfig):
@@ -346,5 +368,6 @@ def make_train(config: config_lib.TrainConfig):
 
 
 config_lib.register_algorithm(
-    config_lib.AlgorithmEntry(name="qmix", config_cls=QMIXConfig, build=QMIX, preset=preset, check=_check)
+    config_lib.AlgorithmEntry(name="qmix", config_cls=QMIXConfig, build=QMIX.build, preset=preset, check=_check,
+                              network=paper_network)
 )

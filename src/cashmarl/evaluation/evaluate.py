@@ -24,8 +24,8 @@ Team coverage
     with each seed's own team, as the engine does.
 
 References:
-  policies_and_algorithms.md §12 (SND), §13.1 (greedy test rollouts, 32 episodes x 50 steps); known_bugs.md §G, §H
-  (one trained model evaluated on training and test teams).
+  docs/evaluation.md (SND; the paper's greedy test rollouts, 32 episodes x 50 steps; one trained model evaluated on
+  training and test teams, where the reference code needed separate runs).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from cashmarl.training import config as config_lib
 from cashmarl.training import engine
 from cashmarl.training import rollout
 from cashmarl.training import rundir as rundir_lib
+from cashmarl.training import seeding
 from cashmarl.training.checkpoint import CheckpointError, Checkpointer
 
 __all__ = [
@@ -65,10 +66,6 @@ __all__ = [
 TEAM_CHOICES = ("train", "test")
 """Named team choices of ``cashmarl eval --teams``: the run's training teams (``task.train_teams``) or its test
 teams (``task.test_teams``); anything else is read as a team file (docs/teams.md)."""
-
-# Architectures whose parameters are shared by all robots and do not depend on the robot's slot.
-_SIZE_FREE_ARCHITECTURES = ("cash", "rnn-exp", "rnn-imp")
-
 
 # ---------------------------------------------------------------------------------------------------------------
 # Loading a run
@@ -108,21 +105,6 @@ class TrainedRun:
         return jax.tree.map(lambda leaf: leaf[seed], self.params)
 
 
-def _agent_network(algorithm):
-    """The algorithm's agent network (QMIX/DAgger ``network``, MAPPO ``actor``)."""
-    for name in ("agent_network", "network", "actor"):
-        network = getattr(algorithm, name, None)
-        if network is not None and hasattr(network, "step") and hasattr(network, "config"):
-            return network
-    raise ValueError(f"algorithm {type(algorithm).__name__} exposes no agent network (expected .network or .actor)")
-
-
-def _seed_groups(run_config: config_lib.RunConfig) -> list[list[int]]:
-    # The engine's checkpoint layout: seeds 0..S-1 in groups of run.seeds_per_program (engine.run).
-    size = run_config.seeds_per_program or run_config.num_seeds
-    return [list(range(start, min(start + size, run_config.num_seeds))) for start in range(0, run_config.num_seeds, size)]
-
-
 def _abstract_group_state(algorithm, keys, group):
     """Shapes/dtypes of a seed group's stacked state, without initialising it (DAgger's init collects expert data;
     QMIX's allocates the replay buffer). Falls back to a real per-seed init if ``init`` cannot be traced."""
@@ -136,28 +118,6 @@ def _abstract_group_state(algorithm, keys, group):
         return jax.eval_shape(stacked, group_keys)
     except Exception:  # noqa: BLE001 - host-side code in init (e.g. int() of an array); a real error re-raises below
         return stacked(group_keys)  # per seed on the host, outside any vmap (docs/architecture.md)
-
-
-def _team_of_state(state):
-    """The per-seed fixed training team stored in an algorithm state (``team`` or ``train_team``), or None."""
-    for name in ("team", "train_team"):
-        team = getattr(state, name, None)
-        if team is not None:
-            return team
-    return None
-
-
-def _checkpoint_config(config: config_lib.TrainConfig) -> dict:
-    """The config record the engine stores in (and demands of) a checkpoint.
-
-    Uses ``engine.checkpoint_config`` where the engine provides it; otherwise mirrors ``engine.run``: the resolved
-    config with its algorithm name, without ``run.progress`` (display only).
-    """
-    provided = getattr(engine, "checkpoint_config", None)
-    if callable(provided):
-        return provided(config)
-    record = {"algo": config.algo, **config_lib.to_dict(config)}
-    return {**record, "run": {k: v for k, v in record["run"].items() if k != "progress"}}
 
 
 def load_run(run_dir: str | os.PathLike, update: int | None = None) -> TrainedRun:
@@ -176,10 +136,10 @@ def load_run(run_dir: str | os.PathLike, update: int | None = None) -> TrainedRu
         raise ValueError(f"run folder {str(root)!r} has no checkpoint yet (training has not reached one)")
     algorithm = engine.build_algorithm(config)
     keys = engine.seed_keys(config.run.seed, config.run.num_seeds)
-    like = [_abstract_group_state(algorithm, keys, group) for group in _seed_groups(config.run)]
+    like = [_abstract_group_state(algorithm, keys, group) for group in engine.seed_groups(config.run)]
     checkpointer = Checkpointer(checkpoint_dir, keep=config.run.keep_checkpoints)
     try:
-        states, meta = checkpointer.restore(like, _checkpoint_config(config), update=update)
+        states, meta = checkpointer.restore(like, engine.checkpoint_config(config), update=update)
     except CheckpointError as error:
         raise ValueError(str(error)) from None
     finally:
@@ -189,15 +149,13 @@ def load_run(run_dir: str | os.PathLike, update: int | None = None) -> TrainedRu
     params = jax.tree.map(lambda *leaves: jnp.concatenate(leaves), *params)
     seed_teams = None
     if config.task.team_sampling == "fixed-per-seed":
-        teams = [_team_of_state(state) for state in states]
-        if all(team is not None for team in teams):
-            seed_teams = jnp.concatenate([jnp.asarray(team, jnp.float32) for team in teams])
+        seed_teams = jnp.concatenate([jnp.asarray(algorithm.team(state), jnp.float32) for state in states])
     update_done = int(meta["update"])
     return TrainedRun(
         root=root,
         config=config,
         algorithm=algorithm,
-        network=_agent_network(algorithm),
+        network=algorithm.agent_network,
         params=params,
         seed_teams=seed_teams,
         update=update_done,
@@ -243,7 +201,7 @@ def check_team_size(config: config_lib.TrainConfig, trained_size: int, team_size
         return
     arch = config.network.architecture
     where = f"trained on {trained_size} robots, asked for a team of {team_size}"
-    if arch not in _SIZE_FREE_ARCHITECTURES:
+    if not config_lib.architecture_of(arch).size_free:
         why = "one network per robot slot" if arch == "indv" else "one-hot robot-slot IDs of the trained team size"
         raise ValueError(f"{arch} ({why}) cannot change team size ({where}); evaluate on teams of {trained_size}")
     k = config.task.neighbours
@@ -368,8 +326,8 @@ def evaluate_trained(
       seed: evaluation seed (seed ``i`` of the run uses ``fold_in(PRNGKey(seed), i)``).
       cache: where compiled evaluators are kept between calls (default: a small module-level cache).
     """
-    import cashmarl
     from cashmarl.networks.agents import InputSpec, make_agent_network
+    from cashmarl.tasks.registry import make
 
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes={episodes!r} must be a positive integer")
@@ -385,7 +343,7 @@ def evaluate_trained(
     evaluator = cache.get(cache_key)
     if evaluator is None:
         options = {} if config.task.neighbours is None else {"neighbours": config.task.neighbours}
-        env = cashmarl.make(config.task.name, teams=teamset, **options)
+        env = make(config.task.name, teams=teamset, **options)
         spec = InputSpec.from_env(env)
         trained_spec = trained.network.spec
         if (spec.obs_dim, spec.num_teammates, spec.num_capabilities) != (
@@ -397,21 +355,21 @@ def evaluate_trained(
                 f"{trained_spec.num_teammates} teammates)"
             )
         network = trained.network if spec == trained_spec else make_agent_network(trained.network.config, spec)
-        evaluator = _Evaluator(env, network, episodes, independent=config.network.architecture == "indv")
+        independent = config_lib.architecture_of(config.network.architecture).per_robot_parameters
+        evaluator = _Evaluator(env, network, episodes, independent=independent)
         if len(cache) >= _MAX_CACHED:
             cache.pop(next(iter(cache)))
         cache[cache_key] = evaluator
 
     num_seeds = trained.num_seeds
-    base = jax.random.PRNGKey(seed)
-    keys = jnp.stack([jax.random.fold_in(base, i) for i in range(num_seeds)])
+    keys = jnp.stack(seeding.seed_keys(seed, num_seeds))
     if own_teams:
         episode_teams = np.broadcast_to(
             np.asarray(trained.seed_teams)[:, None], (num_seeds, episodes) + trained.seed_teams.shape[1:]
         )
         table_index = None
     else:
-        one, table_index = _episode_teams(teamset, episodes, jax.random.fold_in(base, 0x7EA5))
+        one, table_index = _episode_teams(teamset, episodes, seeding.eval_teams_key(seed))
         episode_teams = np.broadcast_to(one, (num_seeds,) + one.shape)
     metrics, snd_values, snd_matrix = evaluator(trained.params, keys, jnp.asarray(episode_teams))
 
@@ -569,15 +527,15 @@ def load_policy(run_dir, *, seed: int = 0, teams="test", update: int | None = No
     ``teams`` picks the env's team set (``"train"``, ``"test"``, a team file — possibly of another size, see
     :func:`check_team_size`); ``policy.env.reset`` then draws from it.
     """
-    import cashmarl
     from cashmarl.networks.agents import InputSpec, make_agent_network
+    from cashmarl.tasks.registry import make
 
     trained = load_run(run_dir, update=update)
     params = trained.seed_params(seed)
     teamset = resolve_eval_teams(trained.config, teams)
     check_team_size(trained.config, trained.network.spec.num_agents, teamset.team_size)
     options = {} if trained.config.task.neighbours is None else {"neighbours": trained.config.task.neighbours}
-    env = cashmarl.make(trained.config.task.name, teams=teamset, **options)
+    env = make(trained.config.task.name, teams=teamset, **options)
     spec = InputSpec.from_env(env)
     network = trained.network if spec == trained.network.spec else make_agent_network(trained.network.config, spec)
     return LoadedPolicy(env, network, params, trained.config, seed)

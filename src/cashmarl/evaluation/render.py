@@ -1,7 +1,8 @@
 """``cashmarl render``: an animated GIF of one episode, so a user can see what a team does.
 
-One frame per env step plus one for the reset state (``max_steps + 1`` = 51 frames). Robots are drawn by their
-capabilities, never by a physical field reused for a meaning (STYLE.md):
+One frame per env step plus one for the reset state (``max_steps + 1`` = 51 frames). Each frame is drawn by the
+``draw`` function of the task's registry entry (:mod:`cashmarl.tasks.drawing`; tasks without one get numbered robots).
+Robots are drawn by their capabilities, never by a physical field reused for a meaning:
 
 * Firefighting: marker area ∝ water capacity, colour = acceleration (colour bar); fires are circles of their
   radius (= the coverage they need), red while uncovered, blue once the water capacity inside them reaches their
@@ -17,8 +18,7 @@ The episode is one jit-compiled ``lax.scan`` that keeps every state (the evaluat
 inputs; rendering needs positions, fires and payloads, and the expert acts on states, not on policy inputs). The GIF
 is written with Pillow to a temporary file and renamed, so a failure leaves no partial file.
 
-References:
-  USERS.md item 5 (rendering to GIF); mpe_tasks.md (task layouts).
+The task layouts are described in docs/tasks.md.
 """
 
 from __future__ import annotations
@@ -38,10 +38,6 @@ __all__ = ["EpisodeRecord", "play_episode", "render_episode", "render_gif", "par
 # act(key, state, carry) -> (actions {agent: int32}, carry)
 Actor = Callable[[Any, Any, Any], tuple[dict, Any]]
 
-_FIRE_UNCOVERED, _FIRE_COVERED = "#d62728", "#1f77b4"
-_CONCRETE, _LUMBER = "#7f7f7f", "#8c564b"
-
-
 class EpisodeRecord:
     """One played episode on the host (NumPy): ``states`` ``[T+1, ...]`` per field (reset first), ``team_rewards``
     ``[T]``, ``success`` ``[T]``, and for Firefighting ``fire_coverage`` ``[T+1, L]``."""
@@ -56,9 +52,9 @@ class EpisodeRecord:
 
 def expert_actor(env) -> Actor:
     """The task's hand-coded expert as an :data:`Actor` (it needs no carry)."""
-    import cashmarl
+    from cashmarl.tasks.registry import expert_policy
 
-    expert = cashmarl.expert_policy(env.name)
+    expert = expert_policy(env.name)
     return lambda key, state, carry: (expert(key, state), carry)
 
 
@@ -98,75 +94,21 @@ def _limits(record: EpisodeRecord) -> tuple[float, float]:
     return -max(1.25, extent + 0.15), max(1.25, extent + 0.15)
 
 
-def _draw_firefighting(ax, env, record: EpisodeRecord, t: int, colour_norm, cmap):
-    from matplotlib.patches import Circle
-
-    s = record.states
-    strict = getattr(env, "success_threshold", "inclusive") == "strict"
-    for k, (centre, radius) in enumerate(zip(s.fire_pos[t], s.fire_radius[t])):
-        coverage = float(record.fire_coverage[t, k])
-        out = coverage > radius if strict else coverage >= radius
-        colour = _FIRE_COVERED if out else _FIRE_UNCOVERED
-        ax.add_patch(Circle(centre, radius, facecolor=colour, alpha=0.25, edgecolor=colour, linewidth=2))
-        ax.annotate(f"fire {k}: {coverage:.2f} / {radius:.2f}", (centre[0], centre[1] + radius + 0.04),
-                    ha="center", va="bottom", fontsize=7, color=colour)
-    water, acceleration = s.capabilities[t, :, 0], s.capabilities[t, :, 1]
-    sizes = 60 + 900 * water / max(float(np.max(water)), 1e-6)
-    ax.scatter(s.agent_pos[t, :, 0], s.agent_pos[t, :, 1], s=sizes, c=acceleration, cmap=cmap, norm=colour_norm,
-               edgecolors="black", linewidths=1, zorder=3)
-    for i, position in enumerate(s.agent_pos[t]):
-        ax.annotate(str(i), position, ha="center", va="center", fontsize=7, color="white", zorder=4)
-    return "marker area ∝ water capacity, colour = acceleration; fires: coverage / strength"
-
-
-def _draw_mining(ax, env, record: EpisodeRecord, t: int):
-    from matplotlib.patches import Circle, Wedge
-
-    from cashmarl.tasks.mining import LANDMARK_POS, LANDMARK_RADIUS
-
-    s = record.states
-    for (x, y), label, colour in zip(LANDMARK_POS, ("concrete", "lumber", "site"), (_CONCRETE, _LUMBER, "#2ca02c")):
-        ax.add_patch(Circle((x, y), LANDMARK_RADIUS, facecolor=colour, alpha=0.15, edgecolor=colour, linewidth=1.5))
-        ax.annotate(label, (x, y + LANDMARK_RADIUS + 0.06), ha="center", fontsize=8, color=colour)
-    capabilities = s.capabilities[t]
-    totals = capabilities.sum(axis=-1)
-    largest = max(float(np.max(totals)), 1e-6)
-    for i, (position, caps, payload) in enumerate(zip(s.agent_pos[t], capabilities, s.payload[t])):
-        radius = 0.04 + 0.08 * float(caps.sum()) / largest
-        share = float(caps[0] / caps.sum()) if caps.sum() > 0 else 0.5
-        ax.add_patch(Wedge(position, radius, 90, 90 + 360 * share, facecolor=_CONCRETE, edgecolor="black", lw=0.5))
-        ax.add_patch(Wedge(position, radius, 90 + 360 * share, 450, facecolor=_LUMBER, edgecolor="black", lw=0.5))
-        if np.any(payload > 0):
-            material = int(np.argmax(payload))
-            ring = _CONCRETE if material == 0 else _LUMBER
-            ax.add_patch(Circle(position, radius + 0.025, fill=False, edgecolor=ring, linewidth=2.5))
-            ax.annotate(f"{payload[material]:.2f}", (position[0], position[1] - radius - 0.07), ha="center",
-                        fontsize=6)
-        ax.annotate(str(i), (position[0], position[1] + radius + 0.02), ha="center", fontsize=7)
-    quota = np.maximum(-s.quota[t], 0.0) + 0.0  # + 0.0: no "-0.00"
-    ax.text(0.02, 0.02, f"quota left: concrete {quota[0]:.2f}, lumber {quota[1]:.2f}", transform=ax.transAxes,
-            fontsize=8, va="bottom")
-    return "pie = concrete (grey) / lumber (brown) capacity, size ∝ total; ring = payload"
-
-
 def render_episode(env, record: EpisodeRecord, *, label: str = "", dpi: int = 80) -> list:
     """The frames of an episode as Pillow images (one per state: reset + one per step)."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    from matplotlib.colors import Normalize
     from PIL import Image
 
+    from cashmarl.tasks.drawing import draw_robots
+    from cashmarl.tasks.registry import task_entry
+
+    draw = task_entry(env.name).draw or draw_robots
     frames = []
     low, high = _limits(record)
     figure, ax = plt.subplots(figsize=(5.2, 5.6), dpi=dpi)
-    colour_bar = None
-    cmap = plt.get_cmap("viridis")
-    acceleration = record.states.capabilities[..., 1] if env.name == "firefighting" else None
-    norm = None
-    if acceleration is not None:
-        norm = Normalize(float(np.min(acceleration)), max(float(np.max(acceleration)), float(np.min(acceleration)) + 1e-3))
     try:
         cumulative = np.concatenate([[0.0], np.cumsum(record.team_rewards)])
         for t in range(record.num_frames):
@@ -175,14 +117,7 @@ def render_episode(env, record: EpisodeRecord, *, label: str = "", dpi: int = 80
             ax.set_ylim(low, high)
             ax.set_aspect("equal")
             ax.tick_params(labelsize=7)
-            if env.name == "firefighting":
-                legend = _draw_firefighting(ax, env, record, t, norm, cmap)
-                if colour_bar is None:
-                    mappable = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-                    colour_bar = figure.colorbar(mappable, ax=ax, fraction=0.04, pad=0.02)
-                    colour_bar.set_label("acceleration", fontsize=8)
-            else:
-                legend = _draw_mining(ax, env, record, t)
+            legend = draw(ax, env, record, t)
             if t == 0:
                 status = "reset"
             else:

@@ -9,7 +9,6 @@ from cashmarl.networks.agents import (
     Architecture,
     InputSpec,
     make_agent_network,
-    reference_config,
 )
 from cashmarl.networks.critic import Critic, CriticConfig, make_critic, reference_critic_config
 from cashmarl.networks.gru import GRU, gru_recurrence, scan_gru
@@ -23,7 +22,6 @@ __all__ = [
     "Architecture",
     "InputSpec",
     "make_agent_network",
-    "reference_config",
     "Critic",
     "CriticConfig",
     "make_critic",

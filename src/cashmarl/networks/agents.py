@@ -1,7 +1,7 @@
 """Agent (actor / Q) networks: CASH and the baselines RNN-IMP, RNN-EXP, RNN-ID and INDV, as one config choice.
 
 Every architecture is ``encoder Dense + ReLU -> GRU -> decoder``; they differ only in what the encoder sees, where
-capabilities enter, and whether parameters are shared (policies_and_algorithms.md §1-§7):
+capabilities enter, and whether parameters are shared (docs/networks.md):
 
 =========  ===============================================  ==============================================
 name       encoder / GRU input                              decoder
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import math
 from typing import Optional
 
 import flax.linen as nn
@@ -39,13 +38,59 @@ from cashmarl.tasks.base import PolicyInputs
 
 
 class Architecture(str, enum.Enum):
-    """The policy architectures of the paper (labels as in the paper's tables)."""
+    """The policy architectures of the paper (labels as in the paper's tables), with what the rest of cashmarl asks
+    of an architecture as properties (one place per architecture: a new one adds a member and its answers here)."""
 
     CASH = "cash"
     RNN_IMP = "rnn-imp"
     RNN_EXP = "rnn-exp"
     RNN_ID = "rnn-id"
     INDV = "indv"
+
+    @property
+    def sees_capabilities(self) -> bool:
+        """Does the policy see the robots' capabilities? Also whether the centralised parts of training (MAPPO's
+        critic, QMIX's mixer) see them by default: the reference's capability-unaware runs (RNN-IMP, RNN-ID) gave
+        them none. INDV's robots see capabilities with the default ``indv_inputs="rnn-exp"``."""
+        return self in (Architecture.CASH, Architecture.RNN_EXP, Architecture.INDV)
+
+    @property
+    def size_free(self) -> bool:
+        """Parameters shared by all robots and independent of the robot's slot, so a policy trained on one team size
+        can act in another when its input widths allow it (k-nearest observation). Not RNN-ID (one-hot slot IDs of
+        the trained team size) nor INDV (one network per trained slot)."""
+        return self in (Architecture.CASH, Architecture.RNN_EXP, Architecture.RNN_IMP)
+
+    @property
+    def per_robot_parameters(self) -> bool:
+        """One parameter set per robot slot (INDV), stacked on a leading robot axis."""
+        return self is Architecture.INDV
+
+    @property
+    def needs_fixed_team(self) -> bool:
+        """Training must keep one team per seed (``task.team_sampling="fixed-per-seed"``): a network per robot slot
+        cannot follow a team that changes between episodes."""
+        return self is Architecture.INDV
+
+    @property
+    def trains_on_fixed_team(self) -> bool:
+        """The paper trains each seed on a single fixed team ("each seed on a single unique multi-robot team"): INDV
+        and RNN-ID; the presets set ``task.team_sampling="fixed-per-seed"`` for them."""
+        return self in (Architecture.INDV, Architecture.RNN_ID)
+
+    @property
+    def needs_full_observation(self) -> bool:
+        """Teammate IDs are slot indices, known only for the cyclic full observation (not k-nearest): RNN-ID."""
+        return self is Architecture.RNN_ID
+
+    def reference_quirks(self) -> dict:
+        """:class:`AgentNetworkConfig` fields that reproduce the reference code's network quirks (its parameter
+        counts): a zero-initialised bias hypernetwork (a learned constant bias) and, for RNN-ID, 5-wide one-hot IDs
+        (the size of its robot pool). docs/deviations.md (networks) says why we differ by default."""
+        quirks = {"bias_hyper_init": "reference"}
+        if self is Architecture.RNN_ID:
+            quirks["id_dim"] = 5
+        return quirks
 
 
 def _choice(value, allowed: tuple, field: str):
@@ -112,7 +157,8 @@ class InputSpec:
 
 @dataclasses.dataclass(frozen=True)
 class AgentNetworkConfig:
-    """Static configuration of an agent network (see :func:`reference_config` for the paper's settings).
+    """Static configuration of an agent network (each algorithm's presets hold the paper's settings:
+    :func:`cashmarl.training.config.reference_config`).
 
     Attributes:
       architecture: which policy: ``"cash"``, ``"rnn-imp"``, ``"rnn-exp"``, ``"rnn-id"`` or ``"indv"``.
@@ -130,7 +176,7 @@ class AgentNetworkConfig:
       bias_hyper_init: init of CASH's bias hypernetwork. ``"context"`` (default): hidden layers
         ``orthogonal(hyper_init_scale)``, output layer zero, so biases start at 0 and can depend on the context.
         ``"reference"``: every layer zero as in the reference code, which leaves a learned constant bias
-        (known_bugs.md item 27).
+        (docs/deviations.md, "Bias hypernetwork initialisation").
       indv_inputs: what each robot's own network sees for ``"indv"``: ``"rnn-exp"`` (default, capabilities),
         ``"rnn-imp"`` (zeros) or ``"rnn-id"`` (one-hot slot IDs).
       id_dim: width of each one-hot ID for ``"rnn-id"``; ``None`` = ``num_agents``. The reference used 5 (the size
@@ -185,77 +231,6 @@ class AgentNetworkConfig:
         if self.output_init_scale is not None:
             return self.output_init_scale
         return self.encoder_init_scale if self.generated_layer == "output" else 0.01
-
-
-# Paper widths (Appendix: QMIX, MAPPO, DAgger; Table "scale-hyperparams" for 12 robots):
-# algorithm -> (CASH hidden, CASH hypernet hidden, RNN hidden).
-_REFERENCE_WIDTHS = {"qmix": (64, 32, 128), "mappo": (32, 16, 128), "dagger": (2048, 1024, 4096)}
-_REFERENCE_WIDTHS_LARGE_TEAMS = {
-    ("qmix", "firefighting"): (64, 32, 128),
-    ("mappo", "firefighting"): (64, 32, 256),
-    ("qmix", "mining"): (128, 64, 256),
-    ("mappo", "mining"): (64, 32, 256),
-}
-_TASK_ALIASES = {
-    "firefighting": "firefighting", "fire": "firefighting", "simple_fire": "firefighting",
-    "mining": "mining", "transport": "mining", "simple_transport": "mining", "hmt": "mining",
-}
-
-
-def reference_config(
-    algorithm: str,
-    architecture,
-    *,
-    task: str = "firefighting",
-    num_agents: Optional[int] = None,
-    faithful: bool = False,
-    **overrides,
-) -> AgentNetworkConfig:
-    """The paper's network configuration for an algorithm and architecture, with the reference's init scales.
-
-    Args:
-      algorithm: ``"qmix"``, ``"mappo"`` (the actor) or ``"dagger"``.
-      architecture: an :class:`Architecture` or its value.
-      task: ``"firefighting"`` or ``"mining"`` (only the 12-robot widths depend on it).
-      num_agents: ``>= 12`` selects the paper's large-team widths (Table "scale-hyperparams"; QMIX and MAPPO only).
-      faithful: also reproduce the reference code's network quirks: ``bias_hyper_init="reference"`` (dead bias
-        hypernetwork) and, for RNN-ID, 5-wide one-hot IDs (the size of its robot pool). Parameter counts of a
-        faithful configuration equal the reference's. Default: our fixes (docs/deviations.md (networks)).
-      **overrides: fields of :class:`AgentNetworkConfig` to change, e.g. ``bias_hyper_init="reference"``.
-
-    Returns:
-      QMIX: CASH H64/h32, RNN H128, output layer generated, Q head, encoder scale 2.0. MAPPO actor: CASH H32/h16
-      with a generated hidden layer + static ``Dense(A, orth 0.01)``, RNN FC = GRU = 128, logits, scale sqrt(2).
-      DAgger: CASH H2048/h1024, RNN H4096, output layer, logits, scale 2.0. INDV uses the RNN widths (the
-      reference records none).
-    """
-    algorithm = _choice(algorithm, ("qmix", "mappo", "dagger"), "algorithm")
-    architecture = _architecture(architecture)
-    task = _TASK_ALIASES.get(task)
-    if task is None:
-        raise ValueError(f"task is not known; choose one of {sorted(set(_TASK_ALIASES))}")
-    if num_agents is not None and num_agents >= 12:
-        if algorithm == "dagger":
-            raise ValueError("the paper trains no DAgger policy on 12-robot teams; use algorithm='qmix' or 'mappo'")
-        cash_hidden, cash_hyper, rnn_hidden = _REFERENCE_WIDTHS_LARGE_TEAMS[(algorithm, task)]
-    else:
-        cash_hidden, cash_hyper, rnn_hidden = _REFERENCE_WIDTHS[algorithm]
-    is_cash = architecture is Architecture.CASH
-    fields = dict(
-        architecture=architecture,
-        hidden_dim=cash_hidden if is_cash else rnn_hidden,
-        hyper_hidden_dim=cash_hyper,
-        hyper_layers=4,
-        layer_norm=True,
-        hyper_init_scale=0.2,
-        encoder_init_scale=math.sqrt(2.0) if algorithm == "mappo" else 2.0,
-        head="q" if algorithm == "qmix" else "logits",
-        generated_layer="hidden" if algorithm == "mappo" else "output",
-        bias_hyper_init="reference" if faithful else "context",
-        id_dim=5 if faithful and architecture is Architecture.RNN_ID else None,
-    )
-    fields.update(overrides)
-    return AgentNetworkConfig(**fields)
 
 
 def _encoder_input_dim(architecture: Architecture, spec: InputSpec, id_dim: int) -> int:
@@ -339,7 +314,7 @@ class AgentNetwork:
         self.spec = spec
         self.hidden_dim = config.hidden_dim
         self.num_agents = spec.num_agents
-        self.per_robot_parameters = config.architecture is Architecture.INDV
+        self.per_robot_parameters = config.architecture.per_robot_parameters
         self.id_dim = config.id_dim if config.id_dim is not None else spec.num_agents
         inputs_kind = config.input_architecture
         if inputs_kind is Architecture.RNN_ID:
@@ -356,9 +331,9 @@ class AgentNetwork:
                 )
         self.encoder_input_dim = _encoder_input_dim(inputs_kind, spec, self.id_dim)
         self.model = _AgentModel(config, self.encoder_input_dim, spec.num_actions)
-        # Where unroll runs the decoder (same numbers either way, tested). After the scan, for all steps at once,
-        # keeps the sequential loop to the GRU recurrence: on this 2-core CPU MAPPO CASH's update (generated hidden
-        # layer) took 65 ms instead of 110 ms, and QMIX's update was unchanged (83 vs 83 ms).
+        # Where unroll runs the decoder (same numbers either way, tested). After the scan, for all steps at once
+        # (the default), keeps the sequential loop to the GRU recurrence: measured faster for MAPPO CASH's update
+        # (generated hidden layer) and no slower for QMIX's (docs/networks.md).
         self.decode_in_scan = False
 
     # ----------------------------------------------------------------------------------------------- parameters
@@ -490,7 +465,7 @@ class AgentNetwork:
 
         Returns ``(final carry [B, N, H], out [T, B, N, A])``. The encoder and the GRU input projections run for
         all T at once before the scan; the decoder (which does not feed back) runs inside the scan if
-        ``self.decode_in_scan`` (the default on CPU) and for all T at once after it otherwise.
+        ``self.decode_in_scan`` and, by default, for all T at once after it.
         """
         lead = self.check_inputs(inputs)
         if len(lead) < 1:

@@ -1,4 +1,4 @@
-"""Learnable-parameter counts of agent networks, critics and mixers (policies_and_algorithms.md §6).
+"""Learnable-parameter counts of agent networks, critics and mixers (docs/networks.md, "Parameter counts").
 
 Counts come from the shapes of the actual parameter trees (``jax.eval_shape`` of ``init``: nothing is allocated,
 so DAgger-sized networks are counted instantly), never from a formula kept beside the code.
@@ -11,7 +11,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from cashmarl.networks.agents import Architecture, AgentNetworkConfig, InputSpec, make_agent_network, reference_config
+from cashmarl.networks.agents import AgentNetworkConfig, InputSpec, make_agent_network
 from cashmarl.networks.critic import CriticConfig, make_critic
 from cashmarl.networks.mixer import QMixer
 
@@ -42,31 +42,13 @@ def mixer_param_count(num_agents: int, state_dim: int, **mixer_options) -> int:
     return count_params(shapes)
 
 
-# The two tasks' sizes (mpe_tasks.md): Firefighting 3 robots, obs 14 + caps 2 x 3 = 20; Mining 4 robots, 20 + 2 x 4.
-TASK_SPECS = {
-    "firefighting": InputSpec(obs_dim=14, num_capabilities=2, num_teammates=2, num_agents=3, num_actions=5),
-    "mining": InputSpec(obs_dim=20, num_capabilities=2, num_teammates=3, num_agents=4, num_actions=5),
-}
+def task_input_spec(task: str, num_agents: int | None = None, neighbours: int | None = None) -> InputSpec:
+    """The input sizes of a registered task (e.g. Firefighting: 3 robots, 14 task dims + 2 capabilities x 3 = 20;
+    Mining: 4 robots, 20 + 2 x 4 = 28), read from the task itself."""
+    from cashmarl.tasks.registry import make
 
-
-def param_count_table(faithful: bool = True, **overrides) -> list[dict]:
-    """Rows ``{algorithm, task, architecture, params}`` for the paper's 3/4-robot configurations.
-
-    ``faithful`` and ``overrides`` are passed to every :func:`reference_config` (``faithful=False``: our default
-    configuration); MAPPO rows add the reference critic as ``critic_params``.
-    """
-    rows = []
-    for algorithm in ("qmix", "mappo", "dagger"):
-        for task, spec in TASK_SPECS.items():
-            for architecture in Architecture:
-                config = reference_config(algorithm, architecture, task=task, faithful=faithful, **overrides)
-                row = dict(algorithm=algorithm, task=task, architecture=architecture.value,
-                           params=agent_param_count(config, spec))
-                if algorithm == "mappo":
-                    state_dim = spec.num_agents * spec.full_obs_dim
-                    row["critic_params"] = critic_param_count(config, state_dim)
-                rows.append(row)
-    return rows
+    options = {k: v for k, v in (("num_agents", num_agents), ("neighbours", neighbours)) if v is not None}
+    return InputSpec.from_env(make(task, **options))
 
 
 __all__ = [
@@ -74,7 +56,6 @@ __all__ = [
     "agent_param_count",
     "critic_param_count",
     "mixer_param_count",
-    "param_count_table",
-    "TASK_SPECS",
+    "task_input_spec",
     "CriticConfig",
 ]

@@ -1,17 +1,17 @@
 """cashmarl.tasks: JAX multi-robot tasks with capabilities in the state (JaxMARL ``MultiAgentEnv`` contract).
 
-``make(name, teams=..., **options)`` builds ``"firefighting"`` or ``"mining"``; ``expert_policy(name)`` gives the
-hand-coded experts. See docs/tasks.md for observation layouts.
+``make(name, teams=..., **options)`` builds a registered task (``"firefighting"``, ``"mining"``, or one added with
+``register_task``); ``expert_policy(name)`` gives its hand-coded expert. See docs/tasks.md for observation layouts
+and docs/architecture.md ("Task registry") for adding a task.
 """
 
 from cashmarl.tasks.base import CapabilityEnv, PolicyInputs
 from cashmarl.tasks.firefighting import Firefighting, FirefightingState
 from cashmarl.tasks.mining import Mining, MiningState
-from cashmarl.tasks.registry import TASKS, expert_policy, make
+from cashmarl.tasks.registry import TaskEntry, expert_policy, make, register_task, task_entry, task_names
 from cashmarl.tasks.spaces import Box, Discrete
 
 __all__ = [
-    "TASKS",
     "Box",
     "CapabilityEnv",
     "Discrete",
@@ -20,6 +20,10 @@ __all__ = [
     "Mining",
     "MiningState",
     "PolicyInputs",
+    "TaskEntry",
     "expert_policy",
     "make",
+    "register_task",
+    "task_entry",
+    "task_names",
 ]

@@ -52,15 +52,40 @@ __all__ = [
     "teamset_to_yaml",
 ]
 
-# The project-wide capability names, in the order of the paper's tables: Firefighting (radius, accel),
-# Mining (1st material = concrete, 2nd = lumber; known_bugs 14).
-CAPABILITY_NAMES: dict[str, tuple[str, ...]] = {
-    "firefighting": ("water_capacity", "acceleration"),
-    "mining": ("concrete_capacity", "lumber_capacity"),
-}
-# The paper's main team sizes; 12 is the "Training on Larger Teams" appendix.
-DEFAULT_NUM_AGENTS: dict[str, int] = {"firefighting": 3, "mining": 4}
-_BUILTIN_NUM_AGENTS: dict[str, tuple[int, ...]] = {"firefighting": (3, 12), "mining": (4, 12)}
+class _RegistryView(Mapping):
+    """A read-only ``{task: value}`` view of one field of the task registry (the registry is the one place)."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def __getitem__(self, task):
+        from cashmarl.tasks.registry import task_entry
+
+        if not isinstance(task, str):
+            raise KeyError(task)
+        try:
+            entry = task_entry(task)
+        except ValueError:
+            raise KeyError(task) from None
+        if entry.name != task:  # aliases are for make(); team data names the canonical task
+            raise KeyError(task)
+        return self._value(entry)
+
+    def __iter__(self):
+        from cashmarl.tasks.registry import task_names
+
+        return iter(task_names())
+
+    def __len__(self):
+        return len(tuple(iter(self)))
+
+
+# Per registered task: its capability names in the order of its tables (Firefighting: water_capacity, acceleration;
+# Mining: concrete_capacity, lumber_capacity, material 0 = concrete), its default team size and the team sizes with
+# built-in tables (the paper's 3 / 4 robots, and 12 for its "Training on Larger Teams" appendix).
+CAPABILITY_NAMES: Mapping[str, tuple[str, ...]] = _RegistryView(lambda entry: entry.capability_names)
+DEFAULT_NUM_AGENTS: Mapping[str, int] = _RegistryView(lambda entry: entry.default_num_agents)
+_BUILTIN_NUM_AGENTS: Mapping[str, tuple[int, ...]] = _RegistryView(lambda entry: entry.team_sizes)
 
 # Split names accepted by `builtin_teams`; aliases map to the stored table.
 # "train-reference" is the reference code's training distribution (known_bugs 1, 23): Firefighting samples
@@ -500,30 +525,37 @@ def _check_task_and_size(task: str, num_agents: int | None) -> int:
 
 
 def builtin_team_file(task: str, split: str, num_agents: int | None = None):
-    """The packaged YAML file (an ``importlib.resources`` Traversable) holding a built-in table."""
+    """Where a built-in table comes from: the source registered for it (a packaged YAML file, an
+    ``importlib.resources`` Traversable, for the built-in tasks; a path, a mapping or a TeamSet for others)."""
     num_agents = _check_task_and_size(task, num_agents)
     if not isinstance(split, str) or split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; allowed: {', '.join(SPLITS)}")
     stored = "train" if SPLITS[split] == "train-reference" else SPLITS[split]
-    return importlib.resources.files("cashmarl.tasks").joinpath("data", f"{task}_{num_agents}_{stored}.yaml")
+    from cashmarl.tasks.registry import task_entry
+
+    return task_entry(task).teams[num_agents][stored]
 
 
 def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamSet:
-    """The paper's appendix table for ``task`` / ``split`` / team size (3 or 12 Firefighting, 4 or 12 Mining).
+    """A registered task's built-in table for ``split`` / team size (the paper's appendix tables for Firefighting,
+    3 or 12 robots, and Mining, 4 or 12 robots).
 
     Splits: ``train`` (= ``id``), ``test`` (= ``ood``), and ``train-reference`` — the reference code's training
-    distribution. For Firefighting that is the first ``N`` pool robots in random order (the reference's
-    ``choice(num_agents)`` bug, known_bugs 1/23; for N=12 this is our inference, the code has no 12-robot
-    Firefighting); for Mining it is the training table itself.
+    distribution. For a pool (Firefighting) that is the first ``N`` pool robots in random order (the reference code
+    samples ``choice(num_agents)``; for N=12 this is our inference, the code has no 12-robot Firefighting); for
+    explicit teams (Mining) it is the training table itself.
     """
-    resource = builtin_team_file(task, split, num_agents)
-    with importlib.resources.as_file(resource) as path:
-        teamset = load_teams(path, task=task)
+    source = builtin_team_file(task, split, num_agents)
+    if isinstance(source, (str, os.PathLike, Mapping, TeamSet)):
+        teamset = load_teams(source, task=task)
+    else:  # an importlib.resources Traversable (a file inside the installed package)
+        with importlib.resources.as_file(source) as path:
+            teamset = load_teams(path, task=task)
     if SPLITS[split] == "train-reference" and teamset.pool is not None:
         n = teamset.team_size
         teamset = TeamSet(task, teamset.capability_names, n, teamset.pool[:n], None, split="train-reference",
                           description=f"reference-code training distribution: the first {n} robots of the "
-                                      "training pool, in random order (known_bugs 1)",
+                                      "training pool, in random order (the reference code's sampling)",
                           source=f"{teamset.source} (train-reference)")
     elif SPLITS[split] == "train-reference":
         teamset = dataclasses.replace(teamset, split="train-reference")

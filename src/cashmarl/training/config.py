@@ -31,8 +31,6 @@ from typing import Any, Callable, Literal, Mapping
 
 import yaml
 
-TASKS = ("firefighting", "mining")
-ARCHITECTURES = ("cash", "rnn-imp", "rnn-exp", "rnn-id", "indv")
 TEAM_SAMPLING = ("resample", "fixed-per-seed")
 
 
@@ -40,8 +38,8 @@ TEAM_SAMPLING = ("resample", "fixed-per-seed")
 class TaskConfig:
     """Which task to train on and how its robot teams are drawn."""
 
-    name: Literal["firefighting", "mining"] = "firefighting"
-    """Task name, as for ``cashmarl.make``: firefighting or mining."""
+    name: str = "firefighting"
+    """Task name, as for ``cashmarl.make``: firefighting, mining or a task added with ``cashmarl.register_task``."""
     num_agents: int | None = None
     """Robots per team; None = the task's default (3 Firefighting, 4 Mining). 12 selects the large-team variant."""
     neighbours: int | None = None
@@ -52,15 +50,15 @@ class TaskConfig:
     """Team set for out-of-distribution (OOD) evaluation: 'test', 'train' or a path to a team YAML file."""
     team_sampling: Literal["resample", "fixed-per-seed"] = "resample"
     """'resample': every training episode draws a team from train_teams; 'fixed-per-seed': each seed draws one team
-    from train_teams once and trains on it only (INDV and RNN-ID; known_bugs.md #57-58)."""
+    from train_teams once and trains on it only (the paper's INDV and RNN-ID; docs/deviations.md, teams T5)."""
 
 
 @dataclass(frozen=True)
 class NetworkConfig:
     """The agent network (cashmarl.networks); None widths mean the paper's width for the algorithm and task
-    (``cashmarl.networks.agents.reference_config``), and presets write the concrete value."""
+    (the algorithm's registered ``network`` preset, see :func:`reference_config`), and presets write the value."""
 
-    architecture: Literal["cash", "rnn-imp", "rnn-exp", "rnn-id", "indv"] = "cash"
+    architecture: str = "cash"
     """cash (capability-aware shared hypernetwork), rnn-exp (capabilities as inputs), rnn-imp (capabilities zeroed),
     rnn-id (one-hot robot index instead of capabilities), indv (one network per robot, no sharing)."""
     hidden_dim: int | None = None
@@ -73,7 +71,7 @@ class NetworkConfig:
     """Orthogonal init scale of CASH's weight hypernetwork (paper QMIX CASH: 0.2)."""
     bias_hyper_init: Literal["context", "reference"] = "context"
     """CASH bias hypernetwork init: 'context' (input-conditioned bias, starts at 0) or 'reference' (all-zero init:
-    a learned constant bias, known_bugs.md #27)."""
+    a learned constant bias, as the reference code; docs/deviations.md, networks)."""
     indv_inputs: Literal["rnn-exp", "rnn-imp", "rnn-id"] = "rnn-exp"
     """What each INDV robot network sees: capabilities (rnn-exp), zeros (rnn-imp) or one-hot slot IDs (rnn-id)."""
 
@@ -81,8 +79,6 @@ class NetworkConfig:
 def agent_network_config(config: "TrainConfig"):
     """The :class:`cashmarl.networks.agents.AgentNetworkConfig` of a training config: the paper's network for
     ``config.algo`` × architecture × task (head, generated layer, init scales), with this section's fields."""
-    from cashmarl.networks.agents import reference_config
-
     net = config.network
     overrides = dict(
         layer_norm=net.layer_norm,
@@ -99,12 +95,55 @@ def agent_network_config(config: "TrainConfig"):
     )
 
 
+def reference_config(algorithm: str, architecture, *, task: str = "firefighting", num_agents: int | None = None,
+                     faithful: bool = False, **overrides):
+    """The paper's agent network for an algorithm, architecture and task: the algorithm's registered ``network``
+    preset (widths, head, generated layer, init scales; :class:`AlgorithmEntry`) with ``overrides`` applied.
+
+    Args:
+      algorithm: a registered algorithm (``"qmix"``, ``"mappo"`` — the actor —, ``"dagger"``).
+      architecture: a :class:`~cashmarl.networks.agents.Architecture` or its value.
+      task: a registered task (only the 12-robot widths depend on it).
+      num_agents: ``>= 12`` selects the paper's large-team widths (Table "scale-hyperparams"; QMIX and MAPPO).
+      faithful: also reproduce the reference code's network quirks (``Architecture.reference_quirks``): parameter
+        counts of a faithful configuration equal the reference's. Default: our fixes (docs/deviations.md).
+      **overrides: fields of ``AgentNetworkConfig`` to change, e.g. ``layer_norm=False``.
+    """
+    from cashmarl.networks.agents import AgentNetworkConfig, Architecture
+    from cashmarl.tasks.registry import task_entry
+
+    entry = algorithm_entry(algorithm)
+    architecture = architecture_of(architecture)
+    fields = dict(entry.network(task_entry(task).name, architecture.value, num_agents))
+    if faithful:
+        fields.update(architecture.reference_quirks())
+    fields.update(overrides)
+    return AgentNetworkConfig(architecture=architecture, **fields)
+
+
+def architecture_of(value):
+    """The :class:`~cashmarl.networks.agents.Architecture` named ``value``; one-line ValueError otherwise."""
+    from cashmarl.networks.agents import Architecture
+
+    try:
+        return Architecture(value)
+    except ValueError:
+        allowed = ", ".join(a.value for a in Architecture)
+        raise ValueError(f"unknown architecture {value!r}; choose one of {allowed}") from None
+
+
 def paper_network_widths(algo: str, task: str, architecture: str, num_agents: int | None = None) -> dict:
     """``{"hidden_dim", "hyper_hidden_dim"}`` of the paper for a setting (for presets)."""
-    from cashmarl.networks.agents import reference_config
-
     ref = reference_config(algo, architecture, task=task, num_agents=num_agents)
     return {"hidden_dim": ref.hidden_dim, "hyper_hidden_dim": ref.hyper_hidden_dim}
+
+
+def paper_team_section(architecture: str) -> dict:
+    """The preset's ``task`` section for an architecture: one fixed team per seed where the paper trains so
+    (``Architecture.trains_on_fixed_team``: INDV and RNN-ID), else nothing."""
+    if architecture_of(architecture).trains_on_fixed_team:
+        return {"task": {"team_sampling": "fixed-per-seed"}}
+    return {}
 
 
 @dataclass(frozen=True)
@@ -180,7 +219,9 @@ class AlgorithmEntry:
       preset: ``preset(task: str, architecture: str) -> nested dict`` of paper overrides for all sections.
       presets: further named presets (``--preset NAME``), e.g. DAgger's ``"cpu"``; ``"paper"`` is always ``preset``.
       check: ``check(config: TrainConfig) -> None``; raises ValueError for combinations this algorithm cannot run.
-      architectures: architectures this algorithm supports.
+      architectures: architectures this algorithm supports; None = every ``Architecture``.
+      network: ``network(task, architecture, num_agents) -> dict`` of ``AgentNetworkConfig`` fields: the paper's
+        agent network for this algorithm (widths, head, generated layer, init scales); see :func:`reference_config`.
     """
 
     name: str
@@ -189,7 +230,8 @@ class AlgorithmEntry:
     preset: Callable[[str, str], dict] = lambda task, arch: {}
     presets: Mapping[str, Callable[[str, str], dict]] = field(default_factory=dict)
     check: Callable[[TrainConfig], None] = lambda config: None
-    architectures: tuple[str, ...] = ARCHITECTURES
+    architectures: tuple[str, ...] | None = None
+    network: Callable[[str, str, int | None], dict] = lambda task, architecture, num_agents: {}
 
 
 _REGISTRY: dict[str, AlgorithmEntry] = {}
@@ -424,10 +466,10 @@ def build_config(
     Raises:
       ValueError: one line naming the bad key/value and what is allowed.
     """
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
-    if architecture not in ARCHITECTURES:
-        raise ValueError(f"unknown architecture {architecture!r}; choose one of {', '.join(ARCHITECTURES)}")
+    from cashmarl.tasks.registry import task_entry
+
+    task_entry(task)  # one-line ValueError naming the registered tasks
+    architecture_of(architecture)
     entry = algorithm_entry(algo)
     data: dict = {"task": {"name": task}, "network": {"architecture": architecture}}
     if preset:
@@ -473,9 +515,13 @@ def _check_positive(config: Any, prefix: str, names: tuple[str, ...], allow_zero
 
 def validate(config: TrainConfig) -> None:
     """Rejects impossible settings with a one-line ValueError (called by every constructor in this module)."""
+    from cashmarl.tasks.registry import task_entry
+
     entry = algorithm_entry(config.algo)
+    task_entry(config.task.name)
     arch = config.network.architecture
-    if arch not in entry.architectures:
+    architecture = architecture_of(arch)
+    if entry.architectures is not None and arch not in entry.architectures:
         raise ValueError(
             f"network.architecture {arch!r} is not supported by {config.algo}; choose one of "
             f"{', '.join(entry.architectures)}"
@@ -495,13 +541,13 @@ def validate(config: TrainConfig) -> None:
                 f"task.neighbours={config.task.neighbours} must be smaller than task.num_agents="
                 f"{config.task.num_agents}"
             )
-    if arch == "rnn-id" and config.task.neighbours is not None:
-        raise ValueError("network.architecture='rnn-id' needs the full observation; unset task.neighbours")
-    if arch == "indv" and config.task.team_sampling != "fixed-per-seed":
+    if architecture.needs_full_observation and config.task.neighbours is not None:
+        raise ValueError(f"network.architecture={arch!r} needs the full observation; unset task.neighbours")
+    if architecture.needs_fixed_team and config.task.team_sampling != "fixed-per-seed":
         # INDV trains one network per robot slot; a team that changes between episodes would hand a slot's network a
         # different robot (paper: "we trained each seed on a single unique multi-robot team").
         raise ValueError(
-            "network.architecture='indv' needs task.team_sampling='fixed-per-seed' (one network per robot cannot "
+            f"network.architecture={arch!r} needs task.team_sampling='fixed-per-seed' (one network per robot cannot "
             "follow a changing team)"
         )
     if config.run.stop_metric and not (config.run.stop_metric.startswith(("eval_id/", "eval_ood/"))
@@ -562,8 +608,6 @@ def run_name(config: TrainConfig) -> str:
 
 
 __all__ = [
-    "ARCHITECTURES",
-    "TASKS",
     "AlgorithmEntry",
     "NetworkConfig",
     "RunConfig",
@@ -573,7 +617,10 @@ __all__ = [
     "apply_overrides",
     "agent_network_config",
     "available_algorithms",
+    "architecture_of",
     "paper_network_widths",
+    "paper_team_section",
+    "reference_config",
     "build_config",
     "default_config",
     "describe_fields",

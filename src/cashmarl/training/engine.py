@@ -13,7 +13,7 @@ step; each group's seed axis is sharded over the local devices when it divides e
 ``make_train(config)`` gives the PureJaxRL-style ``train(rng)`` for one seed in-process (no host loop, no eval).
 
 References:
-  PureJaxRL (``make_train(config) -> train(rng)``, seeds as a vmap axis); policies_and_algorithms.md §8.6, §13.
+  PureJaxRL (``make_train(config) -> train(rng)``, seeds as a vmap axis); docs/training.md (the engine).
 """
 
 from __future__ import annotations
@@ -33,27 +33,36 @@ import numpy as np
 from cashmarl.io import atomic_write_text
 from cashmarl.training import config as config_lib
 from cashmarl.training import rundir as rundir_lib
+from cashmarl.training import seeding
 from cashmarl.training.checkpoint import Checkpointer
 from cashmarl.training.logging import MetricsLogger
 from cashmarl.training.rollout import Policy
 
-# Folded into a seed's key for its evaluation stream, so evaluations never consume the training RNG (evaluating more
-# or less often leaves training unchanged).
-_EVAL_STREAM = 0x5EED_E7A1
-
-
 class Algorithm(Protocol):
-    """What the engine needs from an algorithm (QMIX, MAPPO, DAgger).
+    """What the engine, evaluation and rendering need from an algorithm (QMIX, MAPPO, DAgger): one protocol.
 
     Attributes:
+      config: the resolved :class:`~cashmarl.training.config.TrainConfig` it was built for (its own section is
+        ``config.algorithm``).
       env_steps_per_update: env transitions one ``update`` collects (e.g. QMIX: 8 envs × 50 steps = 400).
+      agent_network: the :class:`~cashmarl.networks.agents.AgentNetwork` that acts (QMIX's Q network, MAPPO's
+        actor, DAgger's learner).
+      programs: a :class:`ProgramCache` for the engine's compiled programs of this algorithm object.
     """
 
+    config: config_lib.TrainConfig
     env_steps_per_update: int
+    agent_network: Any
+    programs: "ProgramCache"
+
+    @classmethod
+    def build(cls, config: config_lib.TrainConfig) -> "Algorithm":
+        """The algorithm for a validated config (what ``register_algorithm(AlgorithmEntry(build=...))`` gets)."""
 
     def init(self, key: jax.Array, seed: int) -> Any:
-        """A fresh training state for seed number ``seed`` (its PRNG ``key``). Runs on the host, never under ``vmap`` (orthogonal initialisers use
-        QR, and a batched QR inside ``jit(vmap)`` deadlocks jaxlib 0.10.2 on CPU)."""
+        """A fresh training state for seed number ``seed`` (its PRNG ``key``). Runs on the host, never under
+        ``vmap`` (orthogonal initialisers use QR, and a batched QR inside ``jit(vmap)`` deadlocks jaxlib 0.10.2 on
+        CPU)."""
 
     def update(self, train_state: Any) -> tuple[Any, dict[str, jax.Array]]:
         """One update (collect + learn) of one seed; pure, jit- and vmap-able. Metrics are scalars."""
@@ -63,6 +72,29 @@ class Algorithm(Protocol):
 
     def policy(self) -> tuple[Callable[[Any], Any], Policy]:
         """``(params_of(train_state), greedy Policy)`` for rolling out the trained policy elsewhere."""
+
+    def team(self, train_state: Any) -> jax.Array | None:
+        """The seed's fixed training team ``[N, m]`` (``task.team_sampling="fixed-per-seed"``), else None."""
+
+
+class ProgramCache:
+    """Compiled programs of one algorithm object, by key (chunk length, seeds, devices; the evaluation program), so
+    repeated runs of one algorithm (tests, benchmarks, a resume in the same process) compile once."""
+
+    def __init__(self):
+        self._programs: dict = {}
+
+    def get(self, key, build: Callable[[], Any]):
+        """The program stored under ``key``, built with ``build()`` on first use."""
+        if key not in self._programs:
+            self._programs[key] = build()
+        return self._programs[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._programs
+
+    def __len__(self) -> int:
+        return len(self._programs)
 
 
 @dataclass
@@ -119,10 +151,22 @@ def make_train(config: config_lib.TrainConfig, algorithm: Algorithm | None = Non
     return train
 
 
-def seed_keys(base_seed: int, num_seeds: int) -> list[jax.Array]:
-    """Seed i's key = fold_in(PRNGKey(base_seed), i): independent of how seeds are grouped into programs."""
-    base = jax.random.PRNGKey(base_seed)
-    return [jax.random.fold_in(base, i) for i in range(num_seeds)]
+seed_keys = seeding.seed_keys
+
+
+def seed_groups(run_config: config_lib.RunConfig) -> list[list[int]]:
+    """Seeds ``0..S-1`` in groups of ``run.seeds_per_program`` (0 = one group): the seeds that share a compiled
+    program, and the layout of a checkpoint's states (one stacked state per group)."""
+    size = run_config.seeds_per_program or run_config.num_seeds
+    return [list(range(start, min(start + size, run_config.num_seeds)))
+            for start in range(0, run_config.num_seeds, size)]
+
+
+def checkpoint_config(config: config_lib.TrainConfig) -> dict:
+    """The config record a checkpoint stores and demands on restore: the resolved config with its algorithm name,
+    without ``run.progress`` (display only)."""
+    record = {"algo": config.algo, **config_lib.to_dict(config)}
+    return {**record, "run": {k: v for k, v in record["run"].items() if k != "progress"}}
 
 
 def _stack(trees: list) -> Any:
@@ -189,6 +233,176 @@ class _Progress:
             self._bar.close()
 
 
+@dataclass(frozen=True)
+class _Schedule:
+    """When things happen, in updates: the budget, chunk length, evaluation and checkpoint intervals."""
+
+    steps_per_update: int
+    num_updates: int
+    chunk_updates: int
+    eval_every: int | None
+    checkpoint_every: int | None
+
+    @classmethod
+    def of(cls, config: config_lib.TrainConfig, algorithm: Algorithm) -> "_Schedule":
+        rc = config.run
+        steps_per_update = int(algorithm.env_steps_per_update)
+        num_updates = num_updates_for(config, algorithm)
+        eval_every = max(1, rc.eval_interval // steps_per_update) if rc.eval_interval else None
+        chunk_updates = min(rc.chunk_updates or (eval_every or min(num_updates, 100)), num_updates)
+        checkpoint_every = max(1, rc.checkpoint_interval // steps_per_update) if rc.checkpoint_interval else None
+        return cls(steps_per_update, num_updates, chunk_updates, eval_every, checkpoint_every)
+
+    @staticmethod
+    def crossed(every: int | None, done: int, length: int) -> bool:
+        """Did the chunk of ``length`` updates ending at ``done`` cross a multiple of ``every``?"""
+        return every is not None and (done // every) > ((done - length) // every)
+
+
+def _open_run_folder(run_dir, config: config_lib.TrainConfig, resume: bool, overwrite: bool):
+    """``(RunDir | None, Checkpointer | None)``: the run folder (created, or opened to resume)."""
+    if run_dir is None:
+        if resume:
+            raise ValueError("resume needs a run folder")
+        return None, None
+    if resume:
+        run_paths = rundir_lib.RunDir(Path(run_dir))
+        if not run_paths.config_path.exists():
+            raise ValueError(f"{run_dir} is not a run folder (no config.yaml)")
+    else:
+        run_paths = rundir_lib.create(run_dir, config, overwrite=overwrite)
+    return run_paths, Checkpointer(run_paths.checkpoint_dir, keep=config.run.keep_checkpoints)
+
+
+def _initial_states(algorithm: Algorithm, config, groups, keys, checkpointer, resume: bool, log, run_dir):
+    """``(states per group, updates done)``: fresh states (host, per seed), or the newest checkpoint's."""
+    states = [_stack([algorithm.init(keys[i], i) for i in group]) for group in groups]
+    if not resume:
+        return states, 0
+    if checkpointer.latest_step() is None:
+        # Killed before the first checkpoint: starting over reproduces the uninterrupted run exactly.
+        log(f"{run_dir} has no checkpoint yet; starting it from the beginning")
+        return states, 0
+    states, meta = checkpointer.restore(states, checkpoint_config(config))
+    updates_done = int(meta["update"])
+    log(f"resuming {run_dir} at update {updates_done} "
+        f"({updates_done * int(algorithm.env_steps_per_update):,} env steps)")
+    return states, updates_done
+
+
+def _open_logger(run_paths, config: config_lib.TrainConfig, columns: list[str], resume_update: int | None):
+    """The run's metrics.csv / TensorBoard (/ W&B) logger, or None without a run folder."""
+    if run_paths is None:
+        return None
+    rc = config.run
+    wandb_run = None
+    if rc.wandb:
+        try:
+            import wandb
+        except ImportError:
+            raise ValueError("run.wandb=true needs the optional 'wandb' package (pip install cashmarl[wandb])")
+        wandb_run = wandb.init(project=rc.wandb_project, name=run_paths.root.name,
+                               config={"algo": config.algo, **config_lib.to_dict(config)}, resume="allow")
+    return MetricsLogger(run_paths.metrics_path, columns,
+                         tensorboard_dir=run_paths.tensorboard_dir if rc.tensorboard else None,
+                         wandb_run=wandb_run, resume_update=resume_update)
+
+
+def _chunk_means(names: list[str], metrics_per_group: list[dict]) -> dict[str, np.ndarray]:
+    """Per-seed training metrics: means over the chunk's updates (NaN-aware: e.g. a loss before replay warms up)."""
+    train = {}
+    for name in names:
+        stacked = np.concatenate([np.asarray(m[name], dtype=np.float64) for m in metrics_per_group], axis=1)
+        with np.errstate(all="ignore"):
+            finite = np.isfinite(stacked)  # [length, S]
+            counts = finite.sum(axis=0)
+            sums = np.where(finite, stacked, 0.0).sum(axis=0)
+            train[name] = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+    return train
+
+
+class _Training:
+    """One call of :func:`run`: the seed groups' states and the host-side work between compiled chunks."""
+
+    def __init__(self, algorithm: Algorithm, config, states, groups, keys, schedule: _Schedule, log):
+        self.algorithm, self.config, self.groups, self.keys, self.schedule, self.log = (
+            algorithm, config, groups, keys, schedule, log)
+        self.shardings = [_seed_sharding(len(g), config.run.shard_seeds) for g in groups]
+        self.states = [jax.device_put(s, sh) if sh is not None else s for s, sh in zip(states, self.shardings)]
+        one_state = jax.tree.map(lambda x: x[0], self.states[0])
+        self.train_names = sorted(jax.eval_shape(algorithm.update, one_state)[1])
+        self.eval_names = sorted(jax.eval_shape(algorithm.evaluate, one_state, keys[0]))
+        self.evaluate_seeds = algorithm.programs.get("evaluate", lambda: jax.jit(jax.vmap(algorithm.evaluate)))
+        self.rows: list[dict] = []
+        self.compile_s = 0.0
+        self.logger = None
+        self.checkpointer = None
+        self.start_time = time.perf_counter()
+
+    def evaluate(self, update: int) -> dict[str, np.ndarray]:
+        """Every seed's greedy evaluation after ``update`` updates (seeding.eval_key streams)."""
+        per_seed: dict[str, list] = {n: [] for n in self.eval_names}
+        for group, state in zip(self.groups, self.states):
+            group_keys = jnp.stack([seeding.eval_key(self.keys[i], update) for i in group])
+            result = jax.device_get(self.evaluate_seeds(state, group_keys))
+            for name in self.eval_names:
+                per_seed[name].extend(np.asarray(result[name]).reshape(-1).tolist())
+        return {n: np.asarray(v) for n, v in per_seed.items()}
+
+    def write_row(self, update: int, train: dict | None, evaluation: dict | None) -> None:
+        steps = update * self.schedule.steps_per_update
+        row = {f"train/{k}": v for k, v in (train or {}).items()}
+        row.update(evaluation or {})
+        self.rows.append({"update": update, "env_steps": steps, **row})
+        if self.logger is not None:
+            self.logger.log(update, steps, row, time.perf_counter() - self.start_time)
+
+    def save_checkpoint(self, update: int) -> None:
+        if self.checkpointer is None:
+            return
+        meta = {"update": update, "env_steps": update * self.schedule.steps_per_update,
+                "config": checkpoint_config(self.config)}
+        self.checkpointer.save(update, self.states, meta)
+
+    def run_chunk(self, length: int) -> tuple[dict, float]:
+        """``length`` updates of every group; returns (per-seed chunk means, seconds excluding compilation)."""
+        chunk_start, compile_before = time.perf_counter(), self.compile_s
+        metrics_per_group = []
+        for index, state in enumerate(self.states):
+            sharding = self.shardings[index]
+            key = ("chunk", length, len(self.groups[index]), None if sharding is None else len(jax.devices()))
+            program = self.algorithm.programs.get(key, lambda: self._compile_chunk(length, state, index))
+            self.states[index], metrics = program(state)
+            metrics_per_group.append(metrics)
+        metrics_per_group = jax.device_get(metrics_per_group)
+        seconds = time.perf_counter() - chunk_start - (self.compile_s - compile_before)
+        return _chunk_means(self.train_names, metrics_per_group), seconds
+
+    def _compile_chunk(self, length: int, state, index: int):
+        t0 = time.perf_counter()
+        program = _chunk_program(self.algorithm, length).lower(state).compile()
+        self.compile_s += time.perf_counter() - t0
+        self.log(f"compiled a {length}-update chunk for {len(self.groups[index])} seed(s) in "
+                 f"{time.perf_counter() - t0:.1f} s")
+        return program
+
+
+def _final_eval(config, training: _Training, updates_done: int, evaluation: dict, reached_target: bool) -> dict:
+    rc = config.run
+    return {
+        "algo": config.algo,
+        "task": config.task.name,
+        "architecture": config.network.architecture,
+        "num_seeds": rc.num_seeds,
+        "update": updates_done,
+        "env_steps": updates_done * training.schedule.steps_per_update,
+        "eval_episodes": rc.eval_episodes,
+        "reached_stop_at": reached_target if rc.stop_metric else None,
+        "wall_s": time.perf_counter() - training.start_time,
+        "metrics": _summary(evaluation),
+    }
+
+
 def run(
     algorithm: Algorithm,
     config: config_lib.TrainConfig,
@@ -216,211 +430,79 @@ def run(
     rc = config.run
     if log is None:
         log = (lambda message: print(message, file=sys.stderr)) if rc.progress else (lambda message: None)
-    steps_per_update = int(algorithm.env_steps_per_update)
-    num_updates = num_updates_for(config, algorithm)
-    eval_every = max(1, rc.eval_interval // steps_per_update) if rc.eval_interval else None
-    chunk_updates = rc.chunk_updates or (eval_every or min(num_updates, 100))
-    chunk_updates = min(chunk_updates, num_updates)
-    checkpoint_every = max(1, rc.checkpoint_interval // steps_per_update) if rc.checkpoint_interval else None
-
-    num_seeds = rc.num_seeds
-    group_size = rc.seeds_per_program or num_seeds
-    groups = [list(range(start, min(start + group_size, num_seeds))) for start in range(0, num_seeds, group_size)]
-    keys = seed_keys(rc.seed, num_seeds)
-    eval_keys = [jax.random.fold_in(k, _EVAL_STREAM) for k in keys]
-
-    # --- run folder, initial states (host, per seed), checkpoint restore
-    run_paths = None
-    checkpointer = None
-    config_dict = {"algo": config.algo, **config_lib.to_dict(config)}
-    # What a checkpoint must agree on: everything except how the run is displayed.
-    checkpoint_config = {**config_dict, "run": {k: v for k, v in config_dict["run"].items() if k != "progress"}}
-    if run_dir is not None:
-        if resume:
-            run_paths = rundir_lib.RunDir(Path(run_dir))
-            if not run_paths.config_path.exists():
-                raise ValueError(f"{run_dir} is not a run folder (no config.yaml)")
-        else:
-            run_paths = rundir_lib.create(run_dir, config, overwrite=overwrite)
-        checkpointer = Checkpointer(run_paths.checkpoint_dir, keep=rc.keep_checkpoints)
-    elif resume:
-        raise ValueError("resume needs a run folder")
-
-    states = [_stack([algorithm.init(keys[i], i) for i in group]) for group in groups]
-    updates_done = 0
-    if resume and checkpointer.latest_step() is None:
-        # Killed before the first checkpoint: starting over reproduces the uninterrupted run exactly.
-        log(f"{run_dir} has no checkpoint yet; starting it from the beginning")
-        resume = False
-    if resume:
-        states, meta = checkpointer.restore(states, checkpoint_config)
-        updates_done = int(meta["update"])
-        log(f"resuming {run_dir} at update {updates_done} ({updates_done * steps_per_update:,} env steps)")
-
-    shardings = [_seed_sharding(len(g), rc.shard_seeds) for g in groups]
-    states = [jax.device_put(s, sh) if sh is not None else s for s, sh in zip(states, shardings)]
-
-    # --- metric columns (from shapes, before anything runs)
-    one_state = jax.tree.map(lambda x: x[0], states[0])
-    train_names = sorted(jax.eval_shape(algorithm.update, one_state)[1])
-    eval_names = sorted(jax.eval_shape(algorithm.evaluate, one_state, eval_keys[0]))
-    if rc.stop_metric and rc.stop_metric not in eval_names:
+    schedule = _Schedule.of(config, algorithm)
+    groups = seed_groups(rc)
+    keys = seed_keys(rc.seed, rc.num_seeds)
+    run_paths, checkpointer = _open_run_folder(run_dir, config, resume, overwrite)
+    states, updates_done = _initial_states(algorithm, config, groups, keys, checkpointer, resume, log, run_dir)
+    training = _Training(algorithm, config, states, groups, keys, schedule, log)
+    if rc.stop_metric and rc.stop_metric not in training.eval_names:
         raise ValueError(f"run.stop_metric={rc.stop_metric!r} is not an evaluation metric of {config.algo} on "
-                         f"{config.task.name}; allowed: {', '.join(eval_names)}")
-    # Compiled programs live on the algorithm object, so repeated runs of one algorithm (tests, benchmarks, a
-    # resume in the same process) compile once.
-    programs: dict = algorithm.__dict__.setdefault("_engine_programs", {})
-    if "evaluate" not in programs:
-        programs["evaluate"] = jax.jit(jax.vmap(algorithm.evaluate))
-    evaluate_seeds = programs["evaluate"]
-
-    logger = None
-    if run_paths is not None:
-        wandb_run = None
-        if rc.wandb:
-            try:
-                import wandb
-            except ImportError:
-                raise ValueError("run.wandb=true needs the optional 'wandb' package (pip install cashmarl[wandb])")
-            wandb_run = wandb.init(project=rc.wandb_project, name=run_paths.root.name, config=config_dict,
-                                   resume="allow")
-        logger = MetricsLogger(
-            run_paths.metrics_path,
-            [f"train/{n}" for n in train_names] + eval_names,
-            tensorboard_dir=run_paths.tensorboard_dir if rc.tensorboard else None,
-            wandb_run=wandb_run,
-            resume_update=updates_done if resume else None,
-        )
-
-    rows: list[dict] = []
-    start_time = time.perf_counter()
-
-    def do_eval(update: int) -> dict[str, np.ndarray]:
-        per_seed: dict[str, list] = {n: [] for n in eval_names}
-        for group, state in zip(groups, states):
-            group_keys = jnp.stack([jax.random.fold_in(eval_keys[i], update) for i in group])
-            result = jax.device_get(evaluate_seeds(state, group_keys))
-            for name in eval_names:
-                per_seed[name].extend(np.asarray(result[name]).reshape(-1).tolist())
-        return {n: np.asarray(v) for n, v in per_seed.items()}
-
-    def write_row(update: int, train: dict | None, evaluation: dict | None) -> None:
-        row = {}
-        if train:
-            row.update({f"train/{k}": v for k, v in train.items()})
-        if evaluation:
-            row.update(evaluation)
-        rows.append({"update": update, "env_steps": update * steps_per_update, **row})
-        if logger is not None:
-            logger.log(update, update * steps_per_update, row, time.perf_counter() - start_time)
-
-    def save_checkpoint(update: int) -> None:
-        if checkpointer is None:
-            return
-        meta = {"update": update, "env_steps": update * steps_per_update, "config": checkpoint_config}
-        checkpointer.save(update, states, meta)
-
-    last_eval: dict | None = None
+                         f"{config.task.name}; allowed: {', '.join(training.eval_names)}")
+    training.checkpointer = checkpointer
+    training.logger = _open_logger(run_paths, config, [f"train/{n}" for n in training.train_names]
+                                   + training.eval_names, updates_done if updates_done else None)
+    last_eval = None
     if updates_done == 0:
-        last_eval = do_eval(0)
-        write_row(0, None, last_eval)
-
-    progress = _Progress(rc.progress, num_updates * steps_per_update, updates_done * steps_per_update, num_seeds)
-    compile_s = 0.0
-    chunks_run = 0
-    stopped_early = False
-    reached_target = False
-    try:
-        while updates_done < num_updates:
-            if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
-                stopped_early = True
-                break
-            length = min(chunk_updates, num_updates - updates_done)
-            chunk_start, compile_before = time.perf_counter(), compile_s
-            metrics_per_group = []
-            for index, state in enumerate(states):
-                sharding = shardings[index]
-                program_key = ("chunk", length, len(groups[index]), None if sharding is None else len(jax.devices()))
-                if program_key not in programs:
-                    t0 = time.perf_counter()
-                    programs[program_key] = _chunk_program(algorithm, length).lower(state).compile()
-                    compile_s += time.perf_counter() - t0
-                    log(f"compiled a {length}-update chunk for {len(groups[index])} seed(s) in "
-                        f"{time.perf_counter() - t0:.1f} s")
-                states[index], metrics = programs[program_key](state)
-                metrics_per_group.append(metrics)
-            metrics_per_group = jax.device_get(metrics_per_group)
-            chunk_seconds = time.perf_counter() - chunk_start - (compile_s - compile_before)
-            updates_done += length
-            chunks_run += 1
-
-            # Per-seed training metrics: means over the chunk's updates (NaN-aware: e.g. a loss before replay warms up).
-            train = {}
-            for name in train_names:
-                per_group = [np.asarray(m[name], dtype=np.float64) for m in metrics_per_group]
-                stacked = np.concatenate(per_group, axis=1)  # [length, S]
-                with np.errstate(all="ignore"):
-                    finite = np.isfinite(stacked)
-                    counts = finite.sum(axis=0)
-                    sums = np.where(finite, stacked, 0.0).sum(axis=0)
-                    train[name] = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
-
-            is_last = updates_done >= num_updates
-            evaluation = None
-            crossed = lambda every: every is not None and (updates_done // every) > ((updates_done - length) // every)
-            if is_last or crossed(eval_every):
-                evaluation = do_eval(updates_done)
-                last_eval = evaluation
-            write_row(updates_done, train, evaluation)
-            checkpointed = is_last or crossed(checkpoint_every)
-            if checkpointed:
-                save_checkpoint(updates_done)
-            steps_per_s = length * steps_per_update * num_seeds / max(chunk_seconds, 1e-9)
-            progress.update(length * steps_per_update, steps_per_s, evaluation)
-            stop_value = (float(np.mean(evaluation[rc.stop_metric]))
-                          if evaluation is not None and rc.stop_metric else None)
-            if stop_value is not None and stop_value >= rc.stop_at:
-                if not checkpointed:
-                    save_checkpoint(updates_done)  # the stopped run's policy, for cashmarl eval / render
-                if not is_last:
-                    log(f"stopping at {updates_done * steps_per_update:,} env steps: mean {rc.stop_metric} "
-                        f"{stop_value:.3f} >= run.stop_at={rc.stop_at}")
-                reached_target = True
-                break
-    finally:
-        progress.close()
-        if logger is not None:
-            logger.close()
-
-    if not stopped_early and last_eval is None:
-        last_eval = do_eval(updates_done)  # resumed a finished run: same keys, same numbers as its last eval
+        last_eval = training.evaluate(0)
+        training.write_row(0, None, last_eval)
+    stopped_early, reached_target, updates_done, last_eval = _train_chunks(
+        training, updates_done, last_eval, stop_after_chunks)
     final_eval = None
     if not stopped_early:
-        final_eval = {
-            "algo": config.algo,
-            "task": config.task.name,
-            "architecture": config.network.architecture,
-            "num_seeds": num_seeds,
-            "update": updates_done,
-            "env_steps": updates_done * steps_per_update,
-            "eval_episodes": rc.eval_episodes,
-            "reached_stop_at": reached_target if rc.stop_metric else None,
-            "wall_s": time.perf_counter() - start_time,
-            "metrics": _summary(last_eval),
-        }
+        if last_eval is None:
+            last_eval = training.evaluate(updates_done)  # resumed a finished run: same keys, same numbers
+        final_eval = _final_eval(config, training, updates_done, last_eval, reached_target)
         if run_paths is not None:
             atomic_write_text(run_paths.final_eval_path, json.dumps(final_eval, indent=2) + "\n")
     if checkpointer is not None:
         checkpointer.close()
-    return RunResult(
-        states=states,
-        final_eval=final_eval,
-        updates_done=updates_done,
-        rows=rows,
-        compile_s=compile_s,
-        run_dir=run_paths.root if run_paths is not None else None,
-        stopped_early=stopped_early,
-    )
+    return RunResult(states=training.states, final_eval=final_eval, updates_done=updates_done, rows=training.rows,
+                     compile_s=training.compile_s, run_dir=run_paths.root if run_paths is not None else None,
+                     stopped_early=stopped_early)
+
+
+def _train_chunks(training: _Training, updates_done: int, last_eval, stop_after_chunks):
+    """The chunk loop: train, evaluate, log, checkpoint, stop early. Returns (stopped_early, reached_target,
+    updates_done, last evaluation)."""
+    rc, schedule = training.config.run, training.schedule
+    progress = _Progress(rc.progress, schedule.num_updates * schedule.steps_per_update,
+                         updates_done * schedule.steps_per_update, rc.num_seeds)
+    chunks_run, stopped_early, reached_target = 0, False, False
+    try:
+        while updates_done < schedule.num_updates:
+            if stop_after_chunks is not None and chunks_run >= stop_after_chunks:
+                stopped_early = True
+                break
+            length = min(schedule.chunk_updates, schedule.num_updates - updates_done)
+            train, seconds = training.run_chunk(length)
+            updates_done += length
+            chunks_run += 1
+            is_last = updates_done >= schedule.num_updates
+            evaluation = None
+            if is_last or schedule.crossed(schedule.eval_every, updates_done, length):
+                evaluation = last_eval = training.evaluate(updates_done)
+            training.write_row(updates_done, train, evaluation)
+            checkpointed = is_last or schedule.crossed(schedule.checkpoint_every, updates_done, length)
+            if checkpointed:
+                training.save_checkpoint(updates_done)
+            steps_per_s = length * schedule.steps_per_update * rc.num_seeds / max(seconds, 1e-9)
+            progress.update(length * schedule.steps_per_update, steps_per_s, evaluation)
+            stop_value = float(np.mean(evaluation[rc.stop_metric])) if evaluation is not None and rc.stop_metric \
+                else None
+            if stop_value is not None and stop_value >= rc.stop_at:
+                if not checkpointed:
+                    training.save_checkpoint(updates_done)  # the stopped run's policy, for cashmarl eval / render
+                if not is_last:
+                    training.log(f"stopping at {updates_done * schedule.steps_per_update:,} env steps: mean "
+                                 f"{rc.stop_metric} {stop_value:.3f} >= run.stop_at={rc.stop_at}")
+                reached_target = True
+                break
+    finally:
+        progress.close()
+        if training.logger is not None:
+            training.logger.close()
+    return stopped_early, reached_target, updates_done, last_eval
 
 
 def train_from_config(

@@ -3,20 +3,20 @@
 Everything is ``lax.scan`` over the episode's steps and ``vmap`` over episodes, so a whole evaluation is one jit-able
 function (and vmaps over seeds). The task metrics come from the env's ``info`` (the tasks own their definitions):
 ``success``, ``fires_extinguished`` (Firefighting), ``makespan`` (Mining) are read at the episode's last step; the
-team return is the sum of every robot's reward over the episode (known_bugs.md #38: no N-scaling).
+team return is the sum of every robot's reward over the episode (no 1/N scaling, unlike the reference's MAPPO log).
 
 A *policy* here is a :class:`Policy`: ``init_carry(batch_shape)`` and
 ``act(params, carry, inputs, resets, key) -> (carry, actions [B, N])``, where ``inputs`` is the env's
 :class:`~cashmarl.tasks.base.PolicyInputs` batched ``[B, N, ...]`` and ``resets [B]`` marks episode starts (the
 carry is zeroed before the step, as in the networks' ``step``).
 
-References:
-  policies_and_algorithms.md §13.1 (greedy test rollouts: 32 episodes × 50 steps; team return, success, fraction of
-  fires, makespan).
+The paper's evaluation protocol (docs/evaluation.md): greedy test rollouts, 32 episodes × 50 steps; team return,
+success, fraction of fires extinguished, makespan.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple
 
 import chex
@@ -145,7 +145,7 @@ def make_id_ood_evaluator(train_env, test_env, policy: Policy, episodes: int) ->
     """``evaluate(params, key, train_team=None) -> {"eval_id/<metric>": …, "eval_ood/<metric>": …}``.
 
     In-distribution (ID) = the training teams (or the seed's fixed ``train_team [N, m]``), out-of-distribution (OOD)
-    = the test teams, from the same trained parameters (known_bugs.md #54: the reference needed separate runs).
+    = the test teams, from the same trained parameters (the reference code needed separate runs; docs/deviations.md).
     ``train_env`` and ``test_env`` must be the same task with the same options except their team sets (as made by
     :func:`make_task_envs`): both halves then run as **one** batch of ``2 × episodes`` episodes on ``train_env``
     with explicit teams — one rollout to compile instead of two.
@@ -194,14 +194,23 @@ def global_state_from_inputs(inputs: PolicyInputs) -> jax.Array:
 
 
 def make_task_envs(task_config, **options):
-    """The (training-team env, test-team env) pair of a :class:`~cashmarl.training.config.TaskConfig`."""
-    import cashmarl
+    """The (training-team env, test-team env) pair of a :class:`~cashmarl.training.config.TaskConfig`.
+
+    Cached per (task config, options): algorithms built for one task share env objects, so programs compiled with an
+    env as a static argument (e.g. DAgger's initial expert data) are reused.
+    """
+    return _task_envs(task_config, tuple(sorted(options.items())))
+
+
+@functools.lru_cache(maxsize=16)
+def _task_envs(task_config, options: tuple):
+    from cashmarl.tasks.registry import make
 
     kwargs = dict(options)
     if task_config.num_agents is not None:
         kwargs["num_agents"] = task_config.num_agents
     if task_config.neighbours is not None:
         kwargs["neighbours"] = task_config.neighbours
-    train_env = cashmarl.make(task_config.name, teams=task_config.train_teams, **kwargs)
-    test_env = cashmarl.make(task_config.name, teams=task_config.test_teams, **kwargs)
+    train_env = make(task_config.name, teams=task_config.train_teams, **kwargs)
+    test_env = make(task_config.name, teams=task_config.test_teams, **kwargs)
     return train_env, test_env
