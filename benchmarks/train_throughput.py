@@ -237,14 +237,14 @@ def measure(case: str, seeds: int, updates: int, chunk: int) -> dict:
 
         def collect(state):
             return rollout.rollout_episodes(
-                algorithm.train_env, algorithm._exploring_policy(0.1), state.params["agent"], state.rng,
-                algorithm.qc.num_envs,
+                algorithm.train_env, algorithm._exploring_policy(0.1), state.params["agent"], state.key,
+                algorithm.algo.num_envs,
             ).team_rewards.sum()
 
         def collect_chunk(s):
             # a different key every iteration, so XLA cannot hoist the (otherwise loop-invariant) rollout
             return jax.lax.map(
-                lambda i: jax.vmap(collect)(s.replace(rng=jax.vmap(jax.random.fold_in, (0, None))(s.rng, i))).sum(),
+                lambda i: jax.vmap(collect)(s.replace(key=jax.vmap(jax.random.fold_in, (0, None))(s.key, i))).sum(),
                 jnp.arange(chunk),
             )
 

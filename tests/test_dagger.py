@@ -150,13 +150,13 @@ def test_paper_preset_counts_episodes_and_reference_counts_are_per_env():
 @pytest.mark.parametrize("task", ["firefighting", "mining"])
 def test_cpu_preset_keeps_the_paper_parameter_ratio(task):
     from cashmarl.networks import agent_param_count
-    from cashmarl.networks.params import TASK_SPECS
+    from cashmarl.networks.params import task_input_spec
     from cashmarl.training.config import agent_network_config
 
     def count(architecture, preset):
         overrides = preset(task, architecture)
         config = config_lib.build_config("dagger", task, architecture, overrides=overrides)
-        return agent_param_count(agent_network_config(config), TASK_SPECS[task])
+        return agent_param_count(agent_network_config(config), task_input_spec(task))
 
     paper_ratio = count("cash", dagger.paper_preset) / count("rnn-exp", dagger.paper_preset)
     cpu_ratio = count("cash", dagger.cpu_preset) / count("rnn-exp", dagger.cpu_preset)
@@ -200,20 +200,20 @@ def iterated():
 def _added_in(algorithm, state_after, iteration):
     """The episodes iteration ``iteration`` appended, read back from the FIFO buffer of the following state."""
     per_iteration = algorithm.episodes_per_iteration
-    start = algorithm.config.initial_trajectories + iteration * per_iteration
-    index = np.arange(start, start + per_iteration) % algorithm.config.buffer_size
+    start = algorithm.algo.initial_trajectories + iteration * per_iteration
+    index = np.arange(start, start + per_iteration) % algorithm.algo.buffer_size
     return jax.tree.map(lambda x: x[0, index], state_after.buffer.experience)
 
 
 def _greedy(algorithm, params, trajectories):
-    return np.asarray(jnp.argmax(dagger.learner_outputs(algorithm.network, params, trajectories), -1))
+    return np.asarray(jnp.argmax(dagger.learner_outputs(algorithm.agent_network, params, trajectories), -1))
 
 
 @pytest.mark.timeout(300)
 def test_initial_data_is_pure_expert(iterated):
     algorithm, states, _ = iterated
-    initial = jax.tree.map(lambda x: x[0, : algorithm.config.initial_trajectories], states[0].buffer.experience)
-    assert int(states[0].buffer.current_index) == algorithm.config.initial_trajectories
+    initial = jax.tree.map(lambda x: x[0, : algorithm.algo.initial_trajectories], states[0].buffer.experience)
+    assert int(states[0].buffer.current_index) == algorithm.algo.initial_trajectories
     assert not np.asarray(initial.learner_acted).any()
     np.testing.assert_array_equal(initial.actions, initial.expert_actions)
     assert len(np.unique(np.asarray(initial.expert_actions))) > 1  # the expert really moves
@@ -223,7 +223,7 @@ def test_initial_data_is_pure_expert(iterated):
 def test_learner_fraction_follows_one_minus_beta(iterated):
     algorithm, states, metrics = iterated
     for k in range(3):
-        beta = float(dagger.beta_at(algorithm.config, k))
+        beta = float(dagger.beta_at(algorithm.algo, k))
         added = _added_in(algorithm, states[k + 1], k)
         fraction = float(np.asarray(added.learner_acted).mean())  # 16 episodes x 50 steps of per-env draws
         assert abs(fraction - (1.0 - beta)) < 0.08, (k, beta, fraction)
@@ -294,16 +294,13 @@ def test_engine_trains_vmapped_seeds_checkpoints_and_resumes_exactly(tmp_path):
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("architecture", ["rnn-exp", "rnn-imp", "rnn-id", "indv"])
-def test_every_architecture_runs_an_iteration(iterated, architecture):
-    from cashmarl.networks import InputSpec, make_agent_network
-    from cashmarl.training.config import agent_network_config
-
-    cash, _, _ = iterated  # same env, expert and algorithm section: the initial expert data compiles once
-    config = _tiny_config("firefighting", architecture)
-    network = make_agent_network(agent_network_config(config), InputSpec.from_env(cash.env))
-    # One fixed team for every architecture (INDV and RNN-ID need it; a single trace of the initial collection)
-    team = cash.env.teams.sample(jax.random.PRNGKey(5))
-    algorithm = dagger.DAgger(cash.config, cash.env, cash.expert, network, eval_episodes=2, seed_teams=team[None])
+def test_every_architecture_runs_an_iteration(architecture):
+    # One fixed team per seed for every architecture (INDV and RNN-ID need it): the envs and the expert are shared
+    # by all DAgger objects of the task, so the initial expert collection with a team compiles once.
+    config = config_lib.apply_overrides(_tiny_config("firefighting", architecture),
+                                        {"task": {"team_sampling": "fixed-per-seed"}})
+    algorithm = engine.build_algorithm(config)
+    team = algorithm.team(algorithm.init(jax.random.PRNGKey(1), 0))
     state, metrics = jax.jit(algorithm.update)(algorithm.init(jax.random.PRNGKey(1), 0))
     assert np.isfinite(float(metrics["loss"])) and 0.0 <= float(metrics["accuracy"]) <= 1.0
     assert int(state.iteration) == 1

@@ -36,6 +36,7 @@ class ToyAlgorithm:
 
     def __init__(self, config):
         self.config = config
+        self.programs = engine.ProgramCache()
         self.lr = config.algorithm.lr
         self.noise = config.algorithm.noise
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import jax
@@ -11,7 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from cashmarl.evaluation import commands, evaluate
+from cashmarl import cli
+from cashmarl.evaluation import evaluate
 from cashmarl.training import config as config_lib
 from cashmarl.training import engine, rollout
 
@@ -44,10 +44,7 @@ def test_eval(trained):
 
 
 def _eval(argv):
-    parser = argparse.ArgumentParser()
-    commands.add_eval_parser(parser.add_subparsers())
-    args = parser.parse_args(["eval", *argv])
-    return args.handler(args)
+    return cli.main(["eval", *argv])
 
 
 def test_loaded_parameters_are_the_trained_ones(saved_run, trained):
@@ -185,10 +182,7 @@ def test_render_of_the_trained_run(saved_run, tmp_path):
     from PIL import Image
 
     out = tmp_path / "run.gif"
-    parser = argparse.ArgumentParser()
-    commands.add_render_parser(parser.add_subparsers())
-    args = parser.parse_args(["render", str(saved_run[0]), "--team", "0", "--out", str(out)])
-    assert args.handler(args) == 0
+    assert cli.main(["render", str(saved_run[0]), "--team", "0", "--out", str(out)]) == 0
     with Image.open(out) as gif:
         assert gif.n_frames == 51
 
@@ -199,7 +193,7 @@ def test_knn_run_transfers_to_a_larger_team(tmp_path):
     overrides = dict(TINY, task={"neighbours": 2}, run=dict(TINY["run"], num_seeds=1))
     config = config_lib.build_config("qmix", "firefighting", "rnn-imp", overrides=overrides)
     algorithm = engine.build_algorithm(config)
-    network = algorithm.network
+    network = algorithm.agent_network
     params = jax.tree.map(lambda leaf: leaf[None], network.init(jax.random.PRNGKey(0)))
     run = evaluate.TrainedRun(tmp_path, config, algorithm, network, params, None, 0, 0)
     four = _team_file(tmp_path / "four.yaml", [[[0.3, 1.0], [0.2, 2.0], [0.1, 3.0], [0.25, 1.5]]])

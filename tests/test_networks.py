@@ -18,12 +18,12 @@ from cashmarl.networks import (
     InputSpec,
     make_agent_network,
     make_critic,
-    reference_config,
     scan_gru,
 )
 from cashmarl.networks.critic import CriticConfig
 from cashmarl.networks.hyper import HyperAdapter, generated_dense
 from cashmarl.tasks.base import PolicyInputs
+from cashmarl.training import config as config_lib
 
 SPEC = InputSpec(obs_dim=6, num_capabilities=2, num_teammates=2, num_agents=3, num_actions=5)
 HIDDEN, HYPER = 8, 4
@@ -417,7 +417,7 @@ def test_initial_generated_weight_scale_matches_reference():
     inputs = random_inputs(100, (32,), spec)
     decoder_weights = None
     for scale, reference_std in [(0.2, 0.046), (0.5, 0.113)]:
-        net = make_agent_network(reference_config("qmix", "cash", hyper_init_scale=scale), spec)
+        net = make_agent_network(config_lib.reference_config("qmix", "cash", hyper_init_scale=scale), spec)
         decoder_weights = decoder_weights or jax.jit(net.decoder_weights)
         kernels, biases = zip(*[decoder_weights(net.init(jax.random.PRNGKey(seed)), None, inputs) for seed in range(2)])
         assert np.std(np.stack(kernels)) == pytest.approx(reference_std, rel=0.12)
@@ -498,7 +498,5 @@ def test_bad_configs_fail_with_clear_errors(baselines):
         make_agent_network(small_config("rnn-id", id_dim=2), SPEC)
     with pytest.raises(ValueError, match="cash"):
         baselines["rnn-exp"].net.decoder_weights(baselines["rnn-exp"].params, None, random_inputs(0, (1,)))
-    with pytest.raises(ValueError, match="algorithm"):
-        reference_config("ppo", "cash")
     with pytest.raises(ValueError, match="num_teammates"):
         InputSpec(6, 2, 3, 3, 5)

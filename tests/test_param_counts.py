@@ -1,20 +1,21 @@
-"""Parameter counts against the reference code's counts (policies_and_algorithms.md §6; all via eval_shape)."""
+"""Parameter counts against the reference code's counts (docs/networks.md; all via eval_shape)."""
 
 from __future__ import annotations
 
 import jax
 import pytest
 
-from cashmarl.networks import AgentNetworkConfig, InputSpec, make_agent_network, reference_config
+from cashmarl.networks import AgentNetworkConfig, InputSpec, make_agent_network
 from cashmarl.networks.params import (
-    TASK_SPECS,
     agent_param_count,
     count_params,
     critic_param_count,
     mixer_param_count,
+    task_input_spec,
 )
+from cashmarl.training.config import reference_config
 
-FIRE, MINING = TASK_SPECS["firefighting"], TASK_SPECS["mining"]
+FIRE, MINING = task_input_spec("firefighting"), task_input_spec("mining")
 
 # §6.1: counts obtained by running the reference code (RNN-ID: computed from the reference layer shapes).
 REFERENCE_3_4_ROBOTS = [
@@ -124,3 +125,15 @@ def test_rnn_id_with_slot_sized_ids():
     config = reference_config("qmix", "rnn-id")
     assert config.id_dim is None
     assert agent_param_count(config, FIRE) == agent_param_count(reference_config("qmix", "rnn-exp"), FIRE) + 3 * 128
+
+
+def test_task_sizes_come_from_the_tasks():
+    assert FIRE == InputSpec(obs_dim=14, num_capabilities=2, num_teammates=2, num_agents=3, num_actions=5)
+    assert MINING == InputSpec(obs_dim=20, num_capabilities=2, num_teammates=3, num_agents=4, num_actions=5)
+
+
+def test_reference_config_asks_the_algorithm_registry():
+    with pytest.raises(ValueError, match="unknown algorithm 'ppo'"):
+        reference_config("ppo", "cash")
+    with pytest.raises(ValueError, match="12-robot"):
+        reference_config("dagger", "cash", num_agents=12)

@@ -12,7 +12,7 @@ import pytest
 from cashmarl.algorithms import qmix
 from cashmarl.algorithms.qmix import QMIX, epsilon_at
 from cashmarl.training import config as C
-from cashmarl.training import engine, rollout
+from cashmarl.training import engine, rollout, seeding
 from cashmarl.training.logging import read_metrics
 
 from test_targets import python_td_lambda
@@ -95,7 +95,7 @@ def test_loss_matches_a_hand_computed_double_q_td_lambda(cash, cash_run):
     stored = jax.tree.map(lambda x: jnp.swapaxes(x[0, :3], 0, 1), seed0.buffer.experience)
     loss, _ = jax.jit(algorithm.loss)(params, target, stored)
 
-    net, mixer = algorithm.network, algorithm.mixer
+    net, mixer = algorithm.agent_network, algorithm.mixer
     rewards, dones, actions = (np.asarray(stored[k]) for k in ("team_rewards", "dones", "actions"))
     T, B = rewards.shape
     resets = np.zeros((T, B), bool)
@@ -143,5 +143,7 @@ def test_every_architecture_trains_with_finite_metrics(arch):
         # fixed per-seed team: every stored episode was played by seed 0's team
         buffer = out["train_state"].buffer.experience["inputs"].capabilities  # [rows, items, T, N, m]
         stored = np.asarray(buffer[:, :5]).reshape(-1, *buffer.shape[-2:])
-        np.testing.assert_allclose(stored, np.broadcast_to(np.asarray(algorithm.seed_teams[0]), stored.shape))
-        assert len({np.asarray(t).tobytes() for t in algorithm.seed_teams}) == 2  # seeds differ
+        team = seeding.seed_team(algorithm.train_env.teams, config.run, 0)
+        np.testing.assert_allclose(stored, np.broadcast_to(np.asarray(team), stored.shape))
+        teams = seeding.seed_teams(algorithm.train_env.teams, config.run.seed, config.run.num_seeds)
+        assert len({np.asarray(t).tobytes() for t in teams}) == 2  # seeds differ

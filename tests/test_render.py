@@ -3,7 +3,6 @@ writes nothing."""
 
 from __future__ import annotations
 
-import argparse
 
 import jax
 import numpy as np
@@ -11,7 +10,8 @@ import pytest
 from PIL import Image
 
 import cashmarl
-from cashmarl.evaluation import commands, render
+from cashmarl import cli
+from cashmarl.evaluation import render
 
 SHORT = 5  # steps per episode in these tests (frames = SHORT + 1); the default episode has 50
 
@@ -59,19 +59,13 @@ def test_gif_has_one_frame_per_state_and_frames_differ(short_fire, tmp_path):
 def test_mining_expert_gif_via_the_command(tmp_path, monkeypatch):
     # The command with the default episode length: 50 steps + the reset frame.
     out = tmp_path / "mining.gif"
-    parser = argparse.ArgumentParser()
-    commands.add_render_parser(parser.add_subparsers())
-    args = parser.parse_args(["render", "--policy", "expert", "--task", "mining", "--team", "3", "--out", str(out)])
-    assert args.handler(args) == 0
+    assert cli.main(["render", "--policy", "expert", "--task", "mining", "--team", "3", "--out", str(out)]) == 0
     with Image.open(out) as gif:
         assert gif.n_frames == 51
 
 
 def _render(argv):
-    parser = argparse.ArgumentParser()
-    commands.add_render_parser(parser.add_subparsers())
-    args = parser.parse_args(["render", *argv])
-    return args.handler(args)
+    return cli.main(["render", *argv])
 
 
 @pytest.mark.parametrize(

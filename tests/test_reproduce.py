@@ -3,24 +3,20 @@ nothing."""
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 
 import numpy as np
 import pytest
 
-from cashmarl.evaluation import commands
+from cashmarl import cli
 from cashmarl.experiments import grids, reproduce
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _reproduce(argv):
-    parser = argparse.ArgumentParser()
-    commands.add_reproduce_parser(parser.add_subparsers())
-    args = parser.parse_args(["reproduce", *argv])
-    return args.handler(args)
+    return cli.main(["reproduce", *argv])
 
 
 @pytest.fixture(scope="module")

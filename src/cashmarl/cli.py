@@ -1,8 +1,9 @@
 """The ``cashmarl`` command line: one subparser and one function per subcommand.
 
-Subcommands register in :data:`SUBCOMMANDS` as ``(name, help, add_arguments(parser), run(args) -> int)``; the
-evaluation/experiment layers append theirs (``eval``, ``reproduce``, ``render``) the same way. Every bad input ends
-as one line ``cashmarl: error: …`` and exit status 2.
+Subcommands register in :data:`SUBCOMMANDS` with :func:`subcommand` as ``(name, help, add_arguments(parser),
+run(args) -> int)``: ``train`` and ``quickstart`` here, ``eval``, ``render`` and ``reproduce`` in
+:mod:`cashmarl.commands` (imported when the parser is built). Every bad input ends as one line ``cashmarl: error: …``
+and exit status 2.
 """
 
 from __future__ import annotations
@@ -58,8 +59,9 @@ def _train_epilog() -> str:
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = _train_epilog()
-    parser.add_argument("--algo", default=None, help="algorithm: qmix (mappo, dagger when installed); default qmix")
-    parser.add_argument("--task", default=None, help="task: firefighting or mining; default firefighting")
+    parser.add_argument("--algo", default=None, help="algorithm: qmix, mappo or dagger; default qmix")
+    parser.add_argument("--task", default=None,
+                        help="task: firefighting, mining or one added with cashmarl.register_task; default firefighting")
     parser.add_argument("--arch", default=None, help="architecture: cash, rnn-imp, rnn-exp, rnn-id, indv; default cash")
     parser.add_argument("--seeds", type=int, default=None, help="number of seeds (run.num_seeds)")
     parser.add_argument("--seed", type=int, default=None, help="base seed (run.seed)")
@@ -237,29 +239,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"cashmarl {cashmarl.__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    import cashmarl.commands  # noqa: F401  (registers eval, render and reproduce)
+
     for entry in SUBCOMMANDS:
         sub = subparsers.add_parser(entry.name, help=entry.help, description=entry.help)
-        entry.add_arguments(sub)
+        entry.add_arguments(sub)  # may replace the description with a longer one
         sub.set_defaults(_run=entry.run)
-    # Subcommands of the higher layers add themselves to `subparsers` and set_defaults(handler=run(args) -> int).
-    for module_name, hooks in EXTERNAL_PARSERS:
-        module = __import__(module_name, fromlist=["_"])
-        for hook in hooks:
-            if hasattr(module, hook):
-                getattr(module, hook)(subparsers)
     return parser
-
-
-# (module, [add_<name>_parser(subparsers) functions]) of the evaluation/experiment layers.
-EXTERNAL_PARSERS = [
-    ("cashmarl.evaluation.commands", ["add_eval_parser", "add_render_parser", "add_reproduce_parser"]),
-]
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    run = getattr(args, "_run", None) or getattr(args, "handler", None)
+    run = getattr(args, "_run", None)
     if run is None:
         parser.print_help()
         return 2

@@ -1,9 +1,9 @@
-"""Argument parsers and handlers of ``cashmarl eval``, ``cashmarl render`` and ``cashmarl reproduce``.
+"""The ``cashmarl eval``, ``cashmarl render`` and ``cashmarl reproduce`` subcommands (the CLI layer).
 
-``cashmarl.cli`` registers them with :func:`add_parsers` (or the three ``add_*_parser`` functions); each parser sets
-``handler`` to its ``run_*`` function, which returns the process exit status. Bad input (missing run, unreadable team
-file, unknown experiment or budget, unwritable output) prints one line ``cashmarl <command>: error: …`` on stderr,
-returns 2 and writes nothing.
+Each registers with :func:`cashmarl.cli.subcommand`, the one registration mechanism of the command line, as
+``add_*_arguments(parser)`` and a ``run_*(args) -> exit status``; ``cashmarl.cli`` imports this module when it builds
+its parser. Bad input (missing run, unreadable team file, unknown experiment or budget, unwritable output) prints one
+line ``cashmarl <command>: error: …`` on stderr, returns 2 and writes nothing.
 """
 
 from __future__ import annotations
@@ -12,17 +12,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from cashmarl.cli import subcommand
 from cashmarl.io import write_json_atomic
 
-__all__ = [
-    "add_parsers",
-    "add_eval_parser",
-    "add_render_parser",
-    "add_reproduce_parser",
-    "run_eval",
-    "run_render",
-    "run_reproduce",
-]
+__all__ = ["run_eval", "run_render", "run_reproduce"]
 
 
 def _fail(command: str, error: Exception) -> int:
@@ -61,16 +54,12 @@ def _check_output_file(path: str, suffix: str | None = None) -> Path:
 # cashmarl eval
 
 
-def add_eval_parser(subparsers) -> argparse.ArgumentParser:
-    parser = subparsers.add_parser(
-        "eval",
-        help="evaluate a trained run greedily (success, return, fires/makespan, SND)",
-        description=(
-            "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
-            "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
-            "--json also writes the numbers (per seed, mean ± std, 95% bootstrap CI, per team). A team file of "
-            "another team size works for CASH / RNN-EXP / RNN-IMP runs trained with task.neighbours=k."
-        ),
+def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
+        "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
+        "--json also writes the numbers (per seed, mean ± std, 95% bootstrap CI, per team). A team file of "
+        "another team size works for CASH / RNN-EXP / RNN-IMP runs trained with task.neighbours=k."
     )
     parser.add_argument("run", help="run folder written by `cashmarl train`")
     parser.add_argument("--teams", default="test",
@@ -79,10 +68,9 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
     parser.add_argument("--update", type=int, default=None, help="evaluate this checkpoint instead of the newest")
     parser.add_argument("--json", default=None, metavar="OUT", help="also write the results as JSON to OUT")
-    parser.set_defaults(handler=run_eval)
-    return parser
 
 
+@subcommand("eval", "evaluate a trained run greedily (success, return, fires/makespan, SND)", _add_eval_arguments)
 def run_eval(args) -> int:
     from cashmarl.evaluation import evaluate
 
@@ -104,15 +92,11 @@ def run_eval(args) -> int:
 # cashmarl render
 
 
-def add_render_parser(subparsers) -> argparse.ArgumentParser:
-    parser = subparsers.add_parser(
-        "render",
-        help="animate one episode of a trained run (or the expert) as a GIF",
-        description=(
-            "Play one greedy episode and write it as an animated GIF (one frame per step plus the reset). Robots "
-            "are drawn by capability; fires (covered or not) or deposits, site and remaining quotas; the title shows "
-            "the step's team reward, the return so far and success. `--policy expert` needs no run (give --task)."
-        ),
+def _add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Play one greedy episode and write it as an animated GIF (one frame per step plus the reset). Robots "
+        "are drawn by capability; fires (covered or not) or deposits, site and remaining quotas; the title shows "
+        "the step's team reward, the return so far and success. `--policy expert` needs no run (give --task)."
     )
     parser.add_argument("run", nargs="?", default=None, help="run folder (omit with --policy expert and --task)")
     parser.add_argument("--policy", default="learned", help="'learned' (the run's policy, default) or 'expert'")
@@ -125,8 +109,6 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--run-seed", type=int, default=0, help="which training seed's policy (default 0)")
     parser.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
     parser.add_argument("--out", default="rollout.gif", help="output GIF (default rollout.gif)")
-    parser.set_defaults(handler=run_render)
-    return parser
 
 
 def _render_team(env, teamset, team_arg, key):
@@ -148,11 +130,12 @@ def _render_team(env, teamset, team_arg, key):
     return parse_team(text, env)
 
 
+@subcommand("render", "animate one episode of a trained run (or the expert) as a GIF", _add_render_arguments)
 def run_render(args) -> int:
     import jax
 
-    import cashmarl
     from cashmarl.evaluation import render
+    from cashmarl.tasks.registry import make, task_names
 
     try:
         out = _check_output_file(args.out, ".gif")
@@ -163,8 +146,8 @@ def run_render(args) -> int:
             if args.policy != "expert":
                 raise ValueError("give a run folder, or --policy expert with --task")
             if args.task is None:
-                raise ValueError("--policy expert without a run needs --task (firefighting or mining)")
-            env = cashmarl.make(args.task, teams=args.teams)
+                raise ValueError(f"--policy expert without a run needs --task ({' or '.join(task_names())})")
+            env = make(args.task, teams=args.teams)
             teamset = env.teams
             label = f"{env.name} — expert"
         else:
@@ -176,7 +159,7 @@ def run_render(args) -> int:
             label = f"{c.algo} {c.network.architecture} — {env.name}"
         team = _render_team(env, teamset, args.team, key)
         if team.shape[0] != env.num_agents and args.run is None:
-            env = cashmarl.make(env.name, teams=teamset.fixed(team))  # the expert plays any team size
+            env = make(env.name, teams=teamset.fixed(team))  # the expert plays any team size
         if args.policy == "expert":
             act, carry = render.expert_actor(env), None
             if args.run is not None:
@@ -194,19 +177,15 @@ def run_render(args) -> int:
 # cashmarl reproduce
 
 
-def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
+def _add_reproduce_arguments(parser: argparse.ArgumentParser) -> None:
     from cashmarl.experiments import grids
 
-    parser = subparsers.add_parser(
-        "reproduce",
-        help="run a paper experiment end to end (train, evaluate, tables, curves)",
-        description=(
-            "Train the experiment's grid (algorithms x tasks x architectures x seeds) into DIR/runs/, evaluate every "
-            "run on training (ID) and test (OOD) teams, and write DIR/<experiment>.md/.csv (mean ± std over seeds "
-            "+ 95% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
-            f"reused, partial ones resumed. Experiments: {', '.join(grids.EXPERIMENTS)}. Budgets: "
-            f"{', '.join(grids.BUDGETS)} (see docs/experiments.md)."
-        ),
+    parser.description = (
+        "Train the experiment's grid (algorithms x tasks x architectures x seeds) into DIR/runs/, evaluate every "
+        "run on training (ID) and test (OOD) teams, and write DIR/<experiment>.md/.csv (mean ± std over seeds "
+        "+ 95% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
+        f"reused, partial ones resumed. Experiments: {', '.join(grids.EXPERIMENTS)}. Budgets: "
+        f"{', '.join(grids.BUDGETS)} (see docs/experiments.md)."
     )
     parser.add_argument("experiment", help=f"one of {', '.join(grids.EXPERIMENTS)}")
     parser.add_argument("--budget", default="smoke", help=f"{' | '.join(grids.BUDGETS)} (default smoke)")
@@ -215,10 +194,10 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--tasks", default=None, help="comma-separated subset of its tasks")
     parser.add_argument("--architectures", default=None, help="comma-separated subset of its architectures")
     parser.add_argument("--seeds", type=_positive_int, default=None, help="seeds per configuration (default: budget's)")
-    parser.set_defaults(handler=run_reproduce)
-    return parser
 
 
+@subcommand("reproduce", "run a paper experiment end to end (train, evaluate, tables, curves)",
+            _add_reproduce_arguments)
 def run_reproduce(args) -> int:
     from cashmarl.experiments.reproduce import reproduce
 
@@ -231,9 +210,3 @@ def run_reproduce(args) -> int:
         print(path)
     return 0
 
-
-def add_parsers(subparsers) -> None:
-    """Adds ``eval``, ``render`` and ``reproduce`` to a ``parser.add_subparsers()`` object."""
-    add_eval_parser(subparsers)
-    add_render_parser(subparsers)
-    add_reproduce_parser(subparsers)
