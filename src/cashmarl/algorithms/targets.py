@@ -19,7 +19,7 @@ def td_lambda_returns(rewards, next_values, dones, gamma: float, lam: float):
 
     Every reward is used, and a transition whose ``dones[t]`` is true bootstraps **zero**: the episode ends there.
     The reference (JaxMARL ``qmix.py``, pymarl2 style) instead drops the last reward of each 50-step episode and
-    starts from ``G_{T−2} = r_{T−2} + γ V_{T−1}`` (known_bugs.md #35); see docs/deviations.md (qmix).
+    starts from ``G_{T−2} = r_{T−2} + γ V_{T−1}`` (ref. 35); see docs/deviations.md (qmix).
 
     Args:
       rewards: ``[T, ...]`` reward of transition ``t`` (received after acting in ``s_t``).

@@ -8,7 +8,7 @@ min_periods=1)`` semantics), then every ``downsample``-th point; the band is smo
 References:
   CASH paper, figures ("All plots are smoothed by downsampling the original mean and standard deviation over all
   seeds, then taking a rolling average"); reference ``plotting/plot.py::smooth_and_downsample``
-  (policies_and_algorithms.md §13.3): window 100 and downsample 10 for QMIX/MAPPO, window 100 and downsample 1 for
+  (docs/evaluation.md): window 100 and downsample 10 for QMIX/MAPPO, window 100 and downsample 1 for
   DAgger and the LayerNorm ablation.
 """
 

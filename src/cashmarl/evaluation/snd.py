@@ -58,7 +58,7 @@ stochastic policy's action logits (MAPPO) -> softmax(logits), its own action dis
 PAIRINGS = ("upper", "all")
 """``"upper"`` (default, the paper): SND = mean over robot pairs ``i < j`` of ``d(i, j)`` measured on robot ``i``'s
 observations. ``"all"``: mean over all ordered pairs ``i != j`` (each pair measured on both robots' observations), the
-reference code's aggregation (known_bugs 49)."""
+reference code's aggregation (ref. 49)."""
 
 # step(params, carry [B, N, H], inputs [B, N, ...], resets [B]) -> (carry, out [B, N, A])
 StepFn = Callable[[Any, Any, PolicyInputs, jnp.ndarray], tuple[Any, jnp.ndarray]]
@@ -143,7 +143,7 @@ def action_distribution(out: jnp.ndarray, kind: str = "q", temperature: float = 
     """The categorical action distribution behind a network output ``[..., A]``.
 
     Q-values become ``softmax(Q / temperature)`` (paper: "taking a softmax over the values"; note that the result,
-    and so SND, depends on the scale of the Q-values, known_bugs 50); logits become ``softmax(logits)``.
+    and so SND, depends on the scale of the Q-values, ref. 50); logits become ``softmax(logits)``.
     """
     if kind == "q":
         out = out / temperature
@@ -205,7 +205,7 @@ def pairwise_distances(
 
     ``D[i, j] = mean_{t, b} TVD(pi(o_i, h_i, c^i), pi(o_i, h_i, c^j))`` where ``o_i = inputs[t, b, i]``'s
     observation, ``h_i = carries_before[t, b, i]`` is robot ``i``'s recurrent state from *before* it processed
-    ``o_i`` (known_bugs 48) and ``c^j`` is robot ``j``'s capability block.
+    ``o_i`` (ref. 48) and ``c^j`` is robot ``j``'s capability block.
 
     Args:
       step_fn: ``AgentNetwork.step``: ``(params, carry [B, N, H], inputs [B, N, ...], resets [B]) -> (carry, out
@@ -265,7 +265,7 @@ def snd(
     with a zero diagonal, its entries and the SND lie in [0, 1]. RNN-IMP (capabilities not inputs) gives exactly 0.
 
     References:
-      CASH paper, appendix "Evaluating Behavioral Diversity with SND"; known_bugs.md items 47-51.
+      CASH paper, appendix "Evaluating Behavioral Diversity with SND"; ref. 47-51.
     """
     _check_options(kind, temperature, pairs)
     directed = pairwise_distances(
@@ -305,7 +305,7 @@ def independent_pairwise_distances(
       source_batch_size: as in :func:`pairwise_distances`, over observation streams.
 
     References:
-      Bettini et al. (2024) SND; known_bugs.md item 52; docs/deviations.md (snd).
+      Bettini et al. (2024) SND; ref. 52; docs/deviations.md (snd).
     """
     _check_options(kind, temperature, "upper")
     _check_batch_size(source_batch_size)

@@ -6,8 +6,8 @@ method by default: with the paper's 3-10 seeds the BCa correction is unstable). 
 deviation is undefined and reported as NaN ("n/a" in tables) and the interval is degenerate (``[mean, mean]``).
 
 References:
-  CASH paper, Table 1; reference ``plotting/plot.py::give_final_mean_stdev_*`` (policies_and_algorithms.md §13.2):
-  the value at the last logged timestep of each seed, then mean ± std over seeds (known_bugs 56).
+  CASH paper, Table 1; reference ``plotting/plot.py::give_final_mean_stdev_*`` (docs/evaluation.md):
+  the value at the last logged timestep of each seed, then mean ± std over seeds (ref. 56).
   Agarwal et al., "Deep RL at the Edge of the Statistical Precipice", NeurIPS 2021 (bootstrap intervals over seeds).
 """
 

@@ -13,8 +13,8 @@ Budgets
   ``paper``: the paper's settings (presets), 10 seeds (QMIX, MAPPO) or 3 (DAgger), 32 evaluation episodes.
 
 References:
-  policies_and_algorithms.md §7 (INDV, RNN-ID), §8-§11 (hyperparameters, 12-robot settings), §13-§14 (protocol,
-  tables); paper Table 1, Table "jaxmarl-scale", Figures ps-ablation, id-ablation, ln-ablation.
+  paper Table 1, Table "jaxmarl-scale", Table "scale-hyperparams", Figures ps-ablation, id-ablation, ln-ablation;
+  docs/experiments.md (protocol and settings).
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ EXPERIMENTS = {
         metrics=("ID success", "OOD success", "OOD SND"),
         curves=_CURVES,
         smoke_subset={"tasks": ("firefighting",), "variants": ("rnn-imp", "cash")},
-        note="Paper Table 1 (policies_and_algorithms.md §14.1).",
+        note="Paper Table 1.",
     ),
     "indv": Experiment(
         name="indv",
@@ -174,7 +174,7 @@ EXPERIMENTS = {
         smoke_subset={"algorithms": ("qmix",), "tasks": ("mining",), "variants": ("cash",)},
         num_agents=12,
         neighbours=3,
-        note="Paper Table jaxmarl-scale (policies_and_algorithms.md §14.2; its SND used the broken 12-robot SND).",
+        note="Paper Table jaxmarl-scale (its SND used the reference code's broken 12-robot SND).",
     ),
 }
 
@@ -206,7 +206,7 @@ _CPU_ALGORITHM = {
 }
 _PAPER_SEEDS = {"qmix": 10, "mappo": 10, "dagger": 3}
 
-# Paper Table "scale-hyperparams" (policies_and_algorithms.md §11): learning rates of the 12-robot runs.
+# Paper Table "scale-hyperparams": learning rates of the 12-robot runs.
 _SCALE_LEARNING_RATES = {
     ("qmix", "firefighting"): {"cash": 0.003, "rnn": 0.003},
     ("mappo", "firefighting"): {"cash": 0.0003, "rnn": 0.001},

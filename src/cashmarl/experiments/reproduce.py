@@ -18,8 +18,8 @@ newest checkpoint, a missing one is trained; a folder holding a run of another c
 Every report file is written atomically; nothing is written before the arguments have been checked.
 
 References:
-  policies_and_algorithms.md §13.2 (table numbers: the final evaluation, mean ± std over seeds, ddof=1), §13.3
-  (figures), known_bugs.md §H.
+  docs/experiments.md (table numbers: the final evaluation, mean ± std over seeds, ddof=1; figures);
+  docs/deviations.md, ref. §H.
 """
 
 from __future__ import annotations

@@ -424,7 +424,7 @@ class AgentNetwork:
         elif kind is Architecture.RNN_EXP:
             encoder_inputs = full
         elif kind is Architecture.RNN_IMP:
-            # Reference RNN-IMP: capability entries masked to 0, dimensions unchanged (policies §5).
+            # Reference RNN-IMP: capability entries masked to 0, dimensions unchanged (docs/networks.md).
             encoder_inputs = jnp.concatenate([observation, jnp.zeros_like(full[..., self.spec.obs_dim :])], axis=-1)
         else:
             encoder_inputs = jnp.concatenate([observation, self._slot_ids(lead)], axis=-1)

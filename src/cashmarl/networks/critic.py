@@ -1,4 +1,4 @@
-"""MAPPO's centralised critic on the world state (never CASH; policies_and_algorithms.md §4).
+"""MAPPO's centralised critic on the world state (never CASH; docs/mappo.md).
 
 ``relu(Dense(H, orth sqrt 2)(s)) -> GRU(H) -> relu(Dense(H, orth 2)) -> Dense(1, orth 1)``. The world state is the
 concatenation over robots of ``[o_i, c_i, C_/i]`` (``env.global_state``), the same for every robot.
@@ -27,7 +27,7 @@ class CriticConfig:
 
     Attributes:
       hidden_dim: H, width of the encoder Dense, the GRU and the hidden layer (reference: 128 for the RNN runs,
-        32 for the CASH runs, which set ``FC_DIM_SIZE = GRU_HIDDEN_DIM = 32``; known_bugs.md item 29).
+        32 for the CASH runs, which set ``FC_DIM_SIZE = GRU_HIDDEN_DIM = 32``; ref. 29).
       encoder_init_scale: orthogonal scale of the encoder Dense (reference sqrt 2).
       hidden_init_scale: orthogonal scale of the hidden Dense (reference 2.0).
       output_init_scale: orthogonal scale of the value Dense (reference 1.0).

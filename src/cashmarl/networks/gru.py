@@ -10,7 +10,7 @@ Gates travel as ``(r, z, n)`` tuples of ``[..., H]`` arrays, one matmul per gate
 sliced inside the loop: on this CPU (XLA, jax 0.10) slicing the minor axis inside a ``lax.scan`` body made a GRU step
 ~3x slower (125 vs 44 us per step for 96 rows x 64 units), even though the fused ``[H, 3H]`` matmul is one op.
 
-Reset semantics follow the reference ``ScannedRNN`` (policies_and_algorithms.md §1): when ``reset_t`` is set the
+Reset semantics follow the reference code's ``ScannedRNN`` (docs/networks.md): when ``reset_t`` is set the
 carry is zeroed *before* step t runs.
 
 References:

@@ -2,7 +2,7 @@
 
 The context of robot i is its "full observation" ``concat(o_i, c_i, C_{/i})`` (task observation, own
 capabilities, the observed teammates' capabilities), so the generated weights change with the team and with every
-observation (paper §"Method"; policies_and_algorithms.md §2).
+observation (paper §"Method"; docs/networks.md).
 
 References:
   Fu et al., "Capability-Aware Shared Hypernetworks for Flexible Heterogeneous Multi-Robot Coordination",
@@ -60,7 +60,7 @@ class HyperNetwork(nn.Module):
     """An MLP ``x -> [Dense(hidden) -> LayerNorm? -> ReLU] x (num_layers - 1) -> Dense(out_dim)``.
 
     All Dense biases start at 0; LayerNorm is flax's default (eps 1e-6, learnable scale and bias), as in the
-    reference ``HyperNetwork`` (policies_and_algorithms.md §2.2).
+    reference code's ``HyperNetwork`` (docs/networks.md).
 
     Attributes:
       hidden_dim: width of the hidden layers.
@@ -103,7 +103,7 @@ class HyperAdapter(nn.Module):
       bias_init: ``"context"`` (ours: hidden layers ``orthogonal(weight_init_scale)``, output layer zero, so generated
         biases start at 0 but can learn to depend on the context) or ``"reference"`` (every layer zero, as the
         reference code: the hidden layers never receive a gradient and the bias is a learned constant,
-        known_bugs.md §C item 27).
+        ref. §C item 27).
     """
 
     in_features: int

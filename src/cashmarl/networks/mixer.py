@@ -1,4 +1,4 @@
-"""QMIX's monotonic mixing network (policies_and_algorithms.md §8.4).
+"""QMIX's monotonic mixing network (docs/networks.md; as in the paper's reference code (GT-STAR-Lab/CASH)).
 
 Hypernetworks on the global state generate the mixing weights; ``abs`` on both weight matrices makes
 ``Q_tot`` non-decreasing in every agent's Q-value::

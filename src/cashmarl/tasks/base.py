@@ -160,7 +160,7 @@ class CapabilityEnv:
     def _step_arrays(self, key, state, actions):
         action_array = self._action_array(actions)
         next_state, rewards, info = self._transition(key, state, action_array)
-        # Default: `done` on the max_steps-th step (known_bugs 8). The reference evaluated the step counter
+        # Default: `done` on the max_steps-th step (ref. 8). The reference evaluated the step counter
         # before incrementing it, ending episodes one step late (51 steps): `reference_episode_end=True`.
         done = (state.step if self.reference_episode_end else next_state.step) >= self.max_steps
         return next_state, rewards, info, done

@@ -2,10 +2,10 @@
 
 Both experts re-plan every step and steer each robot with the reference's bang-bang rule
 (:func:`cashmarl.tasks.mpe.greedy_direction_actions`). They read the true state, capabilities included, even
-when the student is capability-unaware (known_bugs 46).
+when the student is capability-unaware (ref. 46).
 
 References:
-  mpe_tasks.md §5 (the reference experts, ``baselines/imitation_learning/dagger.py``); known_bugs 44-46.
+  the reference code's experts (GT-STAR-Lab/CASH, ``baselines/imitation_learning/dagger.py``); docs/deviations.md, ref. 44-46.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def fire_assignments(num_agents: int, num_fires: int, assignment: str = "all") -
     """``[A, N]`` int32 candidate robot→fire assignments, in tie-breaking order.
 
     ``"reference"``: the reference's candidates — every set partition into ``L`` blocks with block ``g`` sent to
-    fire ``g`` (3 of the 6 assignments for N=3, L=2; known_bugs 44). ``"all"``: those first (so wherever a
+    fire ``g`` (3 of the 6 assignments for N=3, L=2; ref. 44). ``"all"``: those first (so wherever a
     reference candidate is optimal both experts act identically), then every other of the ``L^N`` assignments in
     lexicographic order.
     """
@@ -110,7 +110,7 @@ def mining_expert():
     Every split ``b in {0,1}^N`` (1 = lumber) scores ``min(sum_{b=1} lumber_cap, -quota_lumber) + min(sum_{b=0}
     concrete_cap, -quota_concrete)`` over all robots, loaded ones included; lowest index wins ties (all concrete
     once both quotas are met). An empty robot heads for its material's deposit, a loaded one for the site; the
-    target point is half-way from the origin to the landmark (the reference's quirk; known_bugs 45).
+    target point is half-way from the origin to the landmark (the reference's quirk; ref. 45).
 
     Returns:
       ``policy(key, state) -> {agent_i: int32 action}``, jit- and vmap-able.

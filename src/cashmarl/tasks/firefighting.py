@@ -3,7 +3,7 @@ cover fires whose strength exceeds any single robot's capacity.
 
 References:
   Fu et al., CoRL 2025, Section "Experiments" (Firefighting) and Appendix "Training on Larger Teams".
-  mpe_tasks.md §2 (reference behaviour), known_bugs.md items 1-9, 22-23 (deviations, see
+  docs/tasks.md (the task), docs/deviations.md ref. 1-9, 22-23 (deviations from the reference code, see
   docs/deviations.md (tasks)).
 """
 
@@ -84,7 +84,7 @@ class Firefighting(CapabilityEnv):
 
     Reward (every robot, post-step state): ``G - pos_shaping_factor * min_k |p_i - f_k|`` with
     ``G = sum_k (fire_out_reward if coverage_k >= radius_k else uncovered_penalty_factor * (coverage_k -
-    radius_k))``. Fires stay lit: a covered fire pays every step (known_bugs 5).
+    radius_k))``. Fires stay lit: a covered fire pays every step (ref. 5).
 
     ``info`` (every step): ``success`` (every fire covered now), ``fires_extinguished`` (fraction covered now).
 
@@ -163,7 +163,7 @@ class Firefighting(CapabilityEnv):
     def _place_fires(self, key, fire_radius):
         """Non-overlapping fire centres in ``[-1, 1]^2``, by rejection sampling with a budget per fire.
 
-        The reference shared 20 tries among all fires and left an unplaced fire at (-100, -100) (known_bugs 7).
+        The reference shared 20 tries among all fires and left an unplaced fire at (-100, -100) (ref. 7).
         Here fire ``k`` takes the first of ``placement_tries`` uniform candidates that does not overlap the fires
         placed before it (an exact rejection sample). Only if all of them overlap (worst case ~1e-13 per episode
         for the 3-robot strengths, ~1e-7 for the 12-robot ones) does it try the four corners of the square, which
@@ -228,7 +228,7 @@ class Firefighting(CapabilityEnv):
     def metrics(self, state) -> dict:
         """``success`` (bool) and ``fires_extinguished`` (float) of ``state``; the one metrics implementation."""
         coverage = self.fire_coverage(state)
-        if self.success_threshold == "strict":  # the reference's metric, `coverage > radius` (known_bugs 4)
+        if self.success_threshold == "strict":  # the reference's metric, `coverage > radius` (ref. 4)
             extinguished = coverage > state.fire_radius
         else:
             extinguished = coverage >= state.fire_radius

@@ -3,7 +3,7 @@ ferry concrete and lumber from two deposits to a drop-off until both quotas are 
 
 References:
   Fu et al., CoRL 2025, Section "Experiments" (Mining) and Appendix "Training on Larger Teams".
-  mpe_tasks.md §3 (reference behaviour), known_bugs.md items 10-21 (deviations, see
+  docs/tasks.md (the task), docs/deviations.md ref. 10-21 (deviations from the reference code, see
   docs/deviations.md (tasks)).
 """
 
@@ -17,7 +17,7 @@ from flax import struct
 from cashmarl.tasks import mpe
 from cashmarl.tasks.base import CapabilityEnv
 
-CONCRETE, LUMBER, SITE = 0, 1, 2  # landmark indices; material m is mined at landmark m (known_bugs 14)
+CONCRETE, LUMBER, SITE = 0, 1, 2  # landmark indices; material m is mined at landmark m (ref. 14)
 LANDMARK_POS = np.array([[-0.5, 0.5], [0.5, 0.5], [0.0, -0.5]], np.float32)
 LANDMARK_RADIUS = 0.3
 
@@ -50,7 +50,7 @@ class Mining(CapabilityEnv):
 
     An empty robot inside a deposit loads its capacity of that material (if > 0); a loaded robot inside the site
     delivers its load while that material's quota is unmet. The episode's quotas are ``U(0.125 N, 0.25 N)`` per
-    material (they scale with N; known_bugs 17). All robots accelerate equally (``agent_acceleration``, 3).
+    material (they scale with N; ref. 17). All robots accelerate equally (``agent_acceleration``, 3).
 
     Capabilities (``capability_names``): ``concrete_capacity``, ``lumber_capacity`` (index 0 = concrete =
     landmark 0).
@@ -76,8 +76,7 @@ class Mining(CapabilityEnv):
     the observed teammates' (2K) (the reference layout: 28 dims for N=4). :meth:`policy_inputs` gives them as
     named arrays instead.
 
-    Reward of robot i, from the new positions and the payload/quota *before* this step's update (known_bugs
-    12): ``concrete_pickup_reward * loads_concrete + lumber_pickup_reward * loads_lumber + dropoff_reward *
+    Reward of robot i, from the new positions and the payload/quota *before* this step's update (ref. 12): ``concrete_pickup_reward * loads_concrete + lumber_pickup_reward * loads_lumber + dropoff_reward *
     delivers + quota_term`` with ``quota_term = -2 * quota_penalty`` (+0.2) once both quotas are met after this
     step's deliveries, else ``quota_penalty`` (-0.1).
 
@@ -93,9 +92,9 @@ class Mining(CapabilityEnv):
       agent_acceleration: every robot's action force (3).
       quota_range: ``(low, high)`` of the quota draw; default ``(0.125 N, 0.25 N)``.
       clamp_quota: clamp the remaining quota at 0 on delivery (default); ``False`` = the reference, which lets it
-        overshoot above 0 for one step (known_bugs 10).
+        overshoot above 0 for one step (ref. 10).
       unload_when_quota_met: let a robot carrying an already-met material drop it at the site (no reward);
-        ``False`` (default) = the reference, where such a robot is stuck with its load (known_bugs 11).
+        ``False`` (default) = the reference, where such a robot is stuck with its load (ref. 11).
       max_steps, reference_episode_end, obs_with_capabilities: as in
         :class:`~cashmarl.tasks.firefighting.Firefighting`.
     """
@@ -187,7 +186,7 @@ class Mining(CapabilityEnv):
         agent_pos, agent_vel = mpe.integrate(state.agent_pos, state.agent_vel, mpe.action_forces(actions, acceleration))
         moved = state.replace(agent_pos=agent_pos, agent_vel=agent_vel)
 
-        # Reward on the new positions with the OLD payload and quota (reference order; known_bugs 12).
+        # Reward on the new positions with the OLD payload and quota (reference order; ref. 12).
         loads, delivers, delivered = self.exchange(moved)
         quota_met_after = jnp.all(state.quota + delivered >= 0)
         quota_term = jnp.where(quota_met_after, -2.0 * self.quota_penalty, self.quota_penalty)
@@ -205,7 +204,7 @@ class Mining(CapabilityEnv):
             payload = jnp.where(delivers, 0.0, payload)
         if self.clamp_quota:
             quota = jnp.where(state.quota < 0, jnp.minimum(state.quota + delivered, 0.0), state.quota)
-        else:  # reference: overshoot above 0 for one step, then reset to 0 (known_bugs 10)
+        else:  # reference: overshoot above 0 for one step, then reset to 0 (ref. 10)
             quota = jnp.where(state.quota < 0, state.quota + delivered, 0.0)
 
         step = state.step + 1

@@ -8,7 +8,7 @@ Per step and per robot, in this order (JaxMARL ``SimpleMPE._integrate_state``):
 
 So a constant push settles at ``0.4 * acceleration`` per axis (``force * DT / DAMPING``), i.e. ``0.04 *
 acceleration`` distance per step. No walls, no collisions, no speed limit (the reference disables collisions and
-keeps MPE's unbounded arena; known_bugs 9).
+keeps MPE's unbounded arena; ref. 9).
 
 References:
   Lowe et al., "Multi-Agent Actor-Critic for Mixed Cooperative-Competitive Environments", NeurIPS 2017 (MPE).
@@ -53,7 +53,7 @@ def terminal_speed(acceleration) -> float:
 def greedy_direction_actions(position: jax.Array, target: jax.Array) -> jax.Array:
     """The action whose direction best aligns with ``target - position`` (``[N, 2]`` each -> ``[N]`` int32).
 
-    The reference experts' rule (mpe_tasks.md §5): ``argmax_a <U[a], d>`` with ties to the lowest index (so -x
+    The reference experts' rule (docs/tasks.md, experts): ``argmax_a <U[a], d>`` with ties to the lowest index (so -x
     before +x, x before y), and the no-op when ``d = 0``. Normalising ``d`` does not change the argmax, so we skip
     it (and avoid the reference's 0/0 = NaN at the target, which also resolved to the no-op).
     """

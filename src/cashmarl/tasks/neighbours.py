@@ -3,9 +3,9 @@
 Full observation (the reference's 3/4-robot tasks): robot ``i`` observes ``i+1, i+2, …, i+N-1 (mod N)``.
 
 k-NN observation (the paper's 12-robot variants, "three nearest neighbours"): robot ``i`` observes the ``k``
-robots closest to it, nearest first. Unlike the reference's ``argsort(d)[1:k+1]`` (known_bugs 19) a robot is never
+robots closest to it, nearest first. Unlike the reference's ``argsort(d)[1:k+1]`` (ref. 19) a robot is never
 its own neighbour, even when several robots share its position (all spawn at the origin); ties in distance go to
-the lower index. Neighbours are re-chosen every step, so a slot's identity changes over time (known_bugs 20).
+the lower index. Neighbours are re-chosen every step, so a slot's identity changes over time (ref. 20).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ def nearest_neighbours(positions: jax.Array, k: int) -> jax.Array:
         raise ValueError(f"k must be in 1..{num_agents - 1} for {num_agents} robots, got {k}")
     offsets = positions[None, :, :] - positions[:, None, :]
     squared_distance = jnp.sum(offsets * offsets, axis=-1)
-    # Self-exclusion by +inf: a robot is never its own neighbour, even at distance 0 (known_bugs 19).
+    # Self-exclusion by +inf: a robot is never its own neighbour, even at distance 0 (ref. 19).
     squared_distance = jnp.where(jnp.eye(num_agents, dtype=bool), jnp.inf, squared_distance)
     # top_k returns the lower index first among equal values (XLA TopK is stable), which gives the
     # "ties to the lower index" rule; tests check it against a NumPy stable argsort.

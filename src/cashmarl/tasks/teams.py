@@ -7,7 +7,7 @@ A team is ``N`` robots, each a vector of named capabilities in the task's order
 * a **pool** ``[P, m]`` of robots: a team is ``team_size`` robots drawn without replacement, in random order
   (the paper's Firefighting training distribution), or
 * a list of explicit **teams** ``[T, N, m]``: a team is one row drawn uniformly, member order kept
-  (Mining training, every test table; known_bugs 16).
+  (Mining training, every test table; ref. 16).
 
 The paper's appendix tables ship as YAML files in ``cashmarl/tasks/data/`` (:func:`builtin_teams`); users load
 their own with :func:`load_teams` (YAML or JSON, same format) and export/edit with :func:`save_teams`.
@@ -88,7 +88,7 @@ DEFAULT_NUM_AGENTS: Mapping[str, int] = _RegistryView(lambda entry: entry.defaul
 _BUILTIN_NUM_AGENTS: Mapping[str, tuple[int, ...]] = _RegistryView(lambda entry: entry.team_sizes)
 
 # Split names accepted by `builtin_teams`; aliases map to the stored table.
-# "train-reference" is the reference code's training distribution (known_bugs 1, 23): Firefighting samples
+# "train-reference" is the reference code's training distribution (ref. 1, 23): Firefighting samples
 # `choice(num_agents)` from the first N pool entries only, i.e. one fixed team in random order; Mining's
 # reference training distribution already equals the paper table.
 SPLITS: dict[str, str] = {
@@ -217,7 +217,7 @@ class TeamSet:
         """Which robots/team :meth:`sample` picks for ``key``: ``[N]`` pool rows, or a scalar team index. jit-able."""
         if self.pool is not None:
             # Whole pool, without replacement, random order: the paper's intended training sampling
-            # (known_bugs 1); the reference drew from `arange(N)` instead (split "train-reference").
+            # (ref. 1); the reference drew from `arange(N)` instead (split "train-reference").
             return jax.random.choice(key, self.pool.shape[0], (self.team_size,), replace=False)
         return jax.random.randint(key, (), 0, self.teams.shape[0])
 
@@ -238,7 +238,7 @@ class TeamSet:
     def fixed(self, index_or_array) -> TeamSet:
         """A one-team set: ``teams[index]`` of this set, or an explicit ``[N, m]`` array for this task.
 
-        INDV / RNN-ID train each seed on one fixed team (known_bugs 57, 58); see :func:`per_seed_teams`.
+        INDV / RNN-ID train each seed on one fixed team (ref. 57, 58); see :func:`per_seed_teams`.
         """
         if isinstance(index_or_array, (int, np.integer)) and not isinstance(index_or_array, bool):
             if self.teams is None:
@@ -579,7 +579,7 @@ def per_seed_teams(teamset: TeamSet, num_seeds: int, key) -> jnp.ndarray:
     """One fixed team per training seed, ``[S, N, m]`` float32, drawn from ``teamset`` (INDV / RNN-ID).
 
     The paper trains "each seed on a single unique multi-robot team"; the reference used one team for all seeds
-    (known_bugs 57). Explicit teams are dealt without replacement (a shuffled table, reshuffled once exhausted);
+    (ref. 57). Explicit teams are dealt without replacement (a shuffled table, reshuffled once exhausted);
     pool teams are drawn per seed, redrawing (up to 100 times) a team some earlier seed already has, so seeds
     get distinct teams whenever the pool allows it. Deterministic per ``key``; runs on the host (setup code).
     """
