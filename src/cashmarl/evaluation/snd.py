@@ -19,7 +19,7 @@ The NumPy loops :func:`snd_numpy` and :func:`snd_independent_numpy` restate the 
 they exist to test the vectorised kernels (and to let a user check a policy of their own), not for production.
 
 References:
-  Howell et al., "Capability-Aware Shared Hypernetworks for Flexible Heterogeneous Multi-Robot Coordination",
+  Fu, Jain et al., "Capability-Aware Shared Hypernetworks for Flexible Heterogeneous Multi-Robot Coordination",
   CoRL 2025, appendix "Evaluating Behavioral Diversity with SND".
   Bettini, Shankar and Prorok, "System Neural Diversity: Measuring Behavioral Heterogeneity in Multi-Agent
   Learning", JMLR 2024.

@@ -7,8 +7,8 @@ can run on our parameters. :func:`scan_gru` callers run the input projections fo
 the scan, so the loop holds only the recurrent matmuls and the gate arithmetic.
 
 Gates travel as ``(r, z, n)`` tuples of ``[..., H]`` arrays, one matmul per gate, never as one ``[..., 3H]`` array
-sliced inside the loop: on this CPU (XLA, jax 0.10) slicing the minor axis inside a ``lax.scan`` body made a GRU step
-~3x slower (125 vs 44 us per step for 96 rows x 64 units), even though the fused ``[H, 3H]`` matmul is one op.
+sliced inside the loop: on CPU (XLA) slicing the minor axis inside a ``lax.scan`` body made a GRU step several times
+slower, even though the fused ``[H, 3H]`` matmul is one op (docs/networks.md, "Performance notes").
 
 Reset semantics follow the reference code's ``ScannedRNN`` (docs/networks.md): when ``reset_t`` is set the
 carry is zeroed *before* step t runs.

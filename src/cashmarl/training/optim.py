@@ -2,8 +2,8 @@
 
 ``optax.flatten`` runs the whole transformation on one concatenated vector instead of leaf by leaf. The numbers are
 the same (Adam is elementwise; the global norm is one sum either way), but a 42-leaf CASH actor's clip + Adam step
-becomes a handful of ops instead of ~10 per leaf: on this 2-core CPU 0.27 ms instead of 0.54 ms, which MAPPO pays
-twice per minibatch (16 minibatches per update).
+becomes a handful of ops instead of ~10 per leaf, which MAPPO pays twice per minibatch (16 minibatches per update;
+docs/networks.md, "Performance notes").
 """
 
 from __future__ import annotations
