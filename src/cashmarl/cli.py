@@ -61,7 +61,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = _train_epilog()
     parser.add_argument("--algo", default=None, help="algorithm: qmix, mappo or dagger; default qmix")
     parser.add_argument("--task", default=None,
-                        help="task: firefighting, mining or one added with cashmarl.register_task; default firefighting")
+                        help="task: firefighting, mining or one added with cashmarl.register_task "
+                             "(default firefighting)")
     parser.add_argument("--arch", default=None, help="architecture: cash, rnn-imp, rnn-exp, rnn-id, indv; default cash")
     parser.add_argument("--seeds", type=int, default=None, help="number of seeds (run.num_seeds)")
     parser.add_argument("--seed", type=int, default=None, help="base seed (run.seed)")

@@ -118,7 +118,9 @@ def _render_team(env, teamset, team_arg, key):
     from cashmarl.evaluation.render import parse_team
 
     if team_arg is None:
-        return np.asarray(teamset.sample(jax.random.fold_in(key, 1)))
+        from cashmarl.training.seeding import render_team_key
+
+        return np.asarray(teamset.sample(render_team_key(key)))
     text = str(team_arg).strip()
     if text.isdigit():
         if teamset.teams is None:

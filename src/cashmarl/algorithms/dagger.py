@@ -39,6 +39,7 @@ from flax import struct
 
 from cashmarl.networks import InputSpec, make_agent_network
 from cashmarl.tasks.registry import task_entry
+from cashmarl.training import config as config_lib
 from cashmarl.training import optim, rollout, seeding
 from cashmarl.training.config import agent_network_config
 from cashmarl.training.engine import ProgramCache
@@ -177,11 +178,19 @@ def expert_action_array(env, expert, keys, states):
     return jnp.stack([jnp.asarray(actions[a]).reshape(-1) for a in env.agents], axis=-1).astype(jnp.int32)
 
 
-def collect(env, expert, network, params, beta, key, *, num_envs: int, num_rounds: int, learner_acts: bool = True):
+def _split_dagger_step_key(step_key):
+    expert_key, mix_key, env_key = jax.random.split(step_key, 3)
+    return (expert_key, mix_key), env_key
+
+
+def collect(env, expert, network, params, beta, key, *, num_envs: int, num_rounds: int, learner_acts: bool = True,
+            team=None):
     """Rolls out ``num_rounds x num_envs`` whole episodes with the β-mixture of expert and greedy learner.
 
     Every visited state is labelled with the expert's action. ``learner_acts=False`` (a static switch for pure
-    expert collection: the initial data and behaviour cloning) skips the learner's forward pass entirely.
+    expert collection: the initial data and behaviour cloning) skips the learner's forward pass entirely. ``team``
+    (``[N, m]``) plays every episode with one fixed team; None draws teams from ``env.teams``. Each round is one
+    :func:`cashmarl.training.rollout.play` of ``num_envs`` episodes.
 
     Returns:
       ``(trajectories, stats)``: a :class:`LabelledTrajectory` ``[num_rounds * num_envs, T, ...]`` and a dict of
@@ -189,35 +198,26 @@ def collect(env, expert, network, params, beta, key, *, num_envs: int, num_round
     """
     length = episode_length(env)
 
+    def act(carry, states, inputs, resets, keys):
+        expert_key, mix_key = keys
+        expert_actions = expert_action_array(env, expert, jax.random.split(expert_key, num_envs), states)
+        if learner_acts:
+            carry, outputs = network.step(params, carry, inputs, resets)  # the carry starts at zero each round
+            learner_actions = jnp.argmax(outputs, axis=-1).astype(jnp.int32)
+            actions, learner_acted = mix_actions(mix_key, beta, expert_actions, learner_actions)
+        else:
+            actions, learner_acted = expert_actions, jnp.zeros((num_envs,), bool)
+        return carry, actions, {"expert_actions": expert_actions, "learner_acted": learner_acted}
+
     def one_round(_, round_key):
-        reset_key, steps_key = jax.random.split(round_key)
-        _, states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
         carry = network.initial_carry((num_envs,)) if learner_acts else None
-
-        def one_step(loop, step_key):
-            carry, states = loop
-            expert_key, mix_key, env_key = jax.random.split(step_key, 3)
-            inputs = jax.vmap(env.policy_inputs)(states)
-            expert_actions = expert_action_array(env, expert, jax.random.split(expert_key, num_envs), states)
-            if learner_acts:
-                no_resets = jnp.zeros((num_envs,), bool)  # the carry starts at zero with each round's fresh episodes
-                carry, outputs = network.step(params, carry, inputs, no_resets)
-                learner_actions = jnp.argmax(outputs, axis=-1).astype(jnp.int32)
-                actions, learner_acted = mix_actions(mix_key, beta, expert_actions, learner_actions)
-            else:
-                actions, learner_acted = expert_actions, jnp.zeros((num_envs,), bool)
-            # step_env: every episode is exactly `length` steps and each round resets, so no auto-reset is needed.
-            _, states, rewards, _, info = jax.vmap(env.step_env)(jax.random.split(env_key, num_envs), states, actions)
-            team_reward = sum(rewards[a] for a in env.agents)
-            record = LabelledTrajectory(inputs, expert_actions, actions, learner_acted)
-            return (carry, states), (record, team_reward, info["success"])
-
-        _, (records, team_rewards, successes) = jax.lax.scan(
-            one_step, (carry, states), jax.random.split(steps_key, length)
-        )
+        _, _, played = rollout.play(env, act, carry, round_key, num_envs, teams=team, length=length,
+                                    split_step_key=_split_dagger_step_key)
+        records = LabelledTrajectory(played.inputs, played.extras["expert_actions"], played.actions,
+                                     played.extras["learner_acted"])
         # [T, E, ...] -> [E, T, ...]: an item of the buffer is one environment's whole episode.
         records = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), records)
-        return None, (records, team_rewards.sum(0), successes[-1])
+        return None, (records, played.team_rewards.sum(0), played.info["success"][-1])
 
     _, (records, returns, successes) = jax.lax.scan(one_round, None, jax.random.split(key, num_rounds))
     flatten = lambda x: x.reshape((num_rounds * num_envs, *x.shape[2:]))  # noqa: E731
@@ -350,9 +350,8 @@ class DAgger:
 
     # ---- collection and learning
     def _collect(self, params, beta, key, rounds, learner_acts, team):
-        env = self.env if team is None else _FixedTeamEnv(self.env, team)
-        return collect(env, self.expert, self.agent_network, params, beta, key, num_envs=self.algo.num_envs,
-                       num_rounds=rounds, learner_acts=learner_acts)
+        return collect(self.env, self.expert, self.agent_network, params, beta, key, num_envs=self.algo.num_envs,
+                       num_rounds=rounds, learner_acts=learner_acts, team=team)
 
     def loss(self, params, trajectories: LabelledTrajectory):
         """``(loss, accuracy)`` of the learner on whole labelled episodes ``[B, T, ...]``."""
@@ -421,26 +420,11 @@ class DAgger:
 def _initial_buffer(env, expert, config: DAggerConfig, key, team):
     """A buffer holding ``initial_trajectories`` pure-expert episodes. Module-level and keyed on (env, expert,
     config) so DAgger instances that share them (e.g. architectures compared on one task) compile it once."""
-    env = env if team is None else _FixedTeamEnv(env, team)
     trajectories, _ = collect(env, expert, None, None, 1.0, key, num_envs=config.num_envs,
                               num_rounds=_rounds(config, config.initial_trajectories, "initial_trajectories"),
-                              learner_acts=False)
+                              learner_acts=False, team=team)
     buffer = make_buffer(config.buffer_size, config.batch_size)
     return buffer.add(buffer.init(jax.tree.map(lambda x: x[0], trajectories)), trajectories)
-
-
-class _FixedTeamEnv:
-    """``env`` whose ``reset`` always uses one team (INDV / RNN-ID seeds train on a single team)."""
-
-    def __init__(self, env, team):
-        self._env, self._team = env, team
-
-    def __getattr__(self, name):
-        return getattr(self._env, name)
-
-    def reset(self, key):
-        return self._env.reset_to_team(key, self._team)
-
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -485,10 +469,8 @@ def paper_network(task: str, architecture: str, num_agents: int | None = None) -
 def paper_preset(task: str, architecture: str) -> dict:
     """The paper's DAgger: CASH GRU 2048 / hypernetwork 1024 (40M parameters), RNN baselines 4096 (100M); Table
     "Hyperparameters for DAgger" (10 iterations of 1000 episodes, 100 updates of 64 episodes). For accelerators."""
-    from cashmarl.training.config import paper_network_widths, paper_team_section
-
-    return {"network": paper_network_widths("dagger", task, architecture), "run": _run_section(DAggerConfig()),
-            **paper_team_section(architecture)}
+    return {"network": config_lib.paper_network_widths("dagger", task, architecture),
+            "run": _run_section(DAggerConfig()), **config_lib.paper_team_section(architecture)}
 
 
 def cpu_preset(task: str, architecture: str) -> dict:
@@ -497,11 +479,9 @@ def cpu_preset(task: str, architecture: str) -> dict:
     networks and budget need a larger step than the paper's 1e-4)."""
     del task
     hidden, hyper = CPU_WIDTHS["cash" if architecture == "cash" else "rnn"]
-    from cashmarl.training.config import paper_team_section
-
     algorithm = DAggerConfig(**CPU_ALGORITHM)
     return {"network": {"hidden_dim": hidden, "hyper_hidden_dim": hyper}, "algorithm": dict(CPU_ALGORITHM),
-            "run": _run_section(algorithm), **paper_team_section(architecture)}
+            "run": _run_section(algorithm), **config_lib.paper_team_section(architecture)}
 
 
 PRESETS = {"paper": paper_preset, "cpu": cpu_preset}
@@ -532,13 +512,7 @@ def expert_for(task: str, reference_expert: bool = False):
 build = DAgger.build
 
 
-def _register():
-    from cashmarl.training.config import AlgorithmEntry, register_algorithm
-
-    return register_algorithm(
-        AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=DAgger.build, preset=paper_preset,
-                       presets={"cpu": cpu_preset}, check=check, network=paper_network)
-    )
-
-
-ENTRY = _register()
+ENTRY = config_lib.register_algorithm(
+    config_lib.AlgorithmEntry(name="dagger", config_cls=DAggerConfig, build=DAgger.build, preset=paper_preset,
+                              presets={"cpu": cpu_preset}, check=check, network=paper_network)
+)

@@ -239,6 +239,11 @@ class Transition:
     info: dict  # the env's per-env metrics
 
 
+def _split_mappo_step_key(step_key):
+    key_act, key_env, _ = jax.random.split(step_key, 3)  # the third key resets envs when windows cross episodes
+    return key_act, key_env
+
+
 def _check_config(algo: MAPPOConfig, max_steps: int) -> None:
     if algo.num_envs % algo.num_minibatches:
         raise ValueError(
@@ -376,30 +381,84 @@ class MAPPO:
             )
         return shared_rollout.global_state_from_inputs(inputs)
 
+    def _act(self, state: MAPPOState):
+        """The acting function of :func:`cashmarl.training.rollout.play`: sample from the actor, value the world
+        state with the critic; carry = (actor carry, critic carry)."""
+
+        def act(carry, env_states, inputs, resets, key):
+            del env_states
+            actor_carry, critic_carry = carry
+            world = self.world_state(inputs)
+            actor_carry, logits = self.actor.step(state.actor_params, actor_carry, inputs, resets)
+            critic_carry, values = self.critic.step(state.critic_params, critic_carry, world, resets)
+            actions = categorical_sample(key, logits).astype(jnp.int32)
+            extras = {"world_state": world, "log_probs": categorical_log_prob(logits, actions), "values": values}
+            return (actor_carry, critic_carry), actions, extras
+
+        return act
+
     def collect(self, state: MAPPOState) -> tuple[MAPPOState, Transition, jax.Array]:
         """Plays ``rollout_length`` steps in ``num_envs`` envs with sampled actions.
 
-        Default (whole episodes): every ``max_steps`` the envs are reset and stepped without auto-reset, so a window
-        is ``rollout_length / max_steps`` complete episodes (no reset computed per step, no bootstrap needed).
-        ``windows_cross_episodes``: the envs auto-reset and run on across windows; carries travel with them.
+        Default (whole episodes): ``rollout_length / max_steps`` complete episodes, each one
+        :func:`cashmarl.training.rollout.play` (reset, then steps without auto-reset; no bootstrap needed); the
+        carries run on from episode to episode and are zeroed at each episode's first step.
+        ``windows_cross_episodes``: the envs auto-reset and run on across windows (:meth:`_collect_across_episodes`).
 
         Returns ``(state after the window, transitions [T, E, ...], bootstrap value [E])``.
         """
+        if self.algo.windows_cross_episodes:
+            return self._collect_across_episodes(state)
         env, E = self.env, self.algo.num_envs
-        cross = self.algo.windows_cross_episodes
+        act = self._act(state)
+
+        def one_episode(carry, episode_key):
+            carry, env_state, played = shared_rollout.play(
+                env, act, carry, episode_key, E, teams=self.team(state), split_step_key=_split_mappo_step_key)
+
+            def running_return(episode_return, rewards):  # the team return so far: sum over robots and steps
+                episode_return = episode_return + rewards.sum(-1)
+                return episode_return, episode_return
+
+            _, team_return = jax.lax.scan(running_return, jnp.zeros((E,), jnp.float32), played.rewards)
+            transitions = Transition(inputs=played.inputs, world_state=played.extras["world_state"],
+                                     resets=played.resets, actions=played.actions,
+                                     log_probs=played.extras["log_probs"], values=played.extras["values"],
+                                     rewards=played.rewards, dones=played.dones, team_return=team_return,
+                                     info=played.info)
+            return carry, (env_state, transitions)
+
+        key, rollout_key = jax.random.split(state.key)
+        episodes = self.algo.rollout_length // env.max_steps
+        carry = (state.actor_carry, state.critic_carry)
+        (actor_carry, critic_carry), (env_states, transitions) = jax.lax.scan(
+            one_episode, carry, jax.random.split(rollout_key, episodes))
+        transitions = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), transitions)
+        new_state = state.replace(
+            env_state=jax.tree.map(lambda x: x[-1], env_states),
+            actor_carry=actor_carry,
+            critic_carry=critic_carry,
+            episode_start=transitions.dones[-1],
+            episode_return=jnp.where(transitions.dones[-1], 0.0, transitions.team_return[-1]),
+            key=key,
+        )
+        last_value = jnp.zeros((E,), jnp.float32)  # the window ends with every episode: nothing to bootstrap
+        return new_state, transitions, last_value
+
+    def _collect_across_episodes(self, state: MAPPOState) -> tuple[MAPPOState, Transition, jax.Array]:
+        """``windows_cross_episodes=true`` (the reference's behaviour): ``rollout_length`` auto-resetting steps that
+        carry on across windows and episode boundaries; the critic bootstraps the cut."""
+        env, E = self.env, self.algo.num_envs
+        act = self._act(state)
 
         def one_step(carry, step_key):
             env_state, actor_carry, critic_carry, starts, episode_return = carry
             key_act, key_env, key_reset = jax.random.split(step_key, 3)
             inputs = jax.vmap(env.policy_inputs)(env_state)
-            world = self.world_state(inputs)
-            actor_carry, logits = self.actor.step(state.actor_params, actor_carry, inputs, starts)
-            critic_carry, values = self.critic.step(state.critic_params, critic_carry, world, starts)
-            actions = categorical_sample(key_act, logits).astype(jnp.int32)
+            (actor_carry, critic_carry), actions, extras = act((actor_carry, critic_carry), env_state, inputs,
+                                                               starts, key_act)
             env_keys = jax.random.split(key_env, E)
-            if not cross:
-                _, env_state, rewards, dones, info = jax.vmap(env.step_env)(env_keys, env_state, actions)
-            elif self.fixed_teams:
+            if self.fixed_teams:
                 fresh = self._reset(key_reset, state.team)
                 _, env_state, rewards, dones, info = jax.vmap(env.step)(env_keys, env_state, actions, fresh)
             else:
@@ -407,49 +466,20 @@ class MAPPO:
             rewards = jnp.stack([rewards[agent] for agent in env.agents], axis=-1)
             done = dones["__all__"]
             episode_return = episode_return + rewards.sum(-1)  # sum over robots and steps (no 1/N scaling)
-            transition = Transition(
-                inputs=inputs,
-                world_state=world,
-                resets=starts,
-                actions=actions,
-                log_probs=categorical_log_prob(logits, actions),
-                values=values,
-                rewards=rewards,
-                dones=done,
-                team_return=episode_return,
-                info=info,
-            )
+            transition = Transition(inputs=inputs, world_state=extras["world_state"], resets=starts, actions=actions,
+                                    log_probs=extras["log_probs"], values=extras["values"], rewards=rewards,
+                                    dones=done, team_return=episode_return, info=info)
             episode_return = jnp.where(done, 0.0, episode_return)
             return (env_state, actor_carry, critic_carry, done, episode_return), transition
 
         key, rollout_key = jax.random.split(state.key)
         carry = (state.env_state, state.actor_carry, state.critic_carry, state.episode_start, state.episode_return)
-        if cross:
-            carry, transitions = jax.lax.scan(one_step, carry, jax.random.split(rollout_key, self.algo.rollout_length))
-        else:
-
-            def one_episode(carry, episode_key):
-                key_reset, key_steps = jax.random.split(episode_key)
-                carry = (self._reset(key_reset, state.team), *carry[1:])  # carries reset via starts = previous done
-                return jax.lax.scan(one_step, carry, jax.random.split(key_steps, env.max_steps))
-
-            episodes = self.algo.rollout_length // env.max_steps
-            carry, transitions = jax.lax.scan(one_episode, carry, jax.random.split(rollout_key, episodes))
-            transitions = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), transitions)
+        carry, transitions = jax.lax.scan(one_step, carry, jax.random.split(rollout_key, self.algo.rollout_length))
         env_state, actor_carry, critic_carry, starts, episode_return = carry
-        if cross:
-            final_world = self.world_state(jax.vmap(env.policy_inputs)(env_state))
-            _, last_value = self.critic.step(state.critic_params, critic_carry, final_world, starts)
-        else:
-            last_value = jnp.zeros((E,), jnp.float32)  # the window ends with every episode: nothing to bootstrap
-        new_state = state.replace(
-            env_state=env_state,
-            actor_carry=actor_carry,
-            critic_carry=critic_carry,
-            episode_start=starts,
-            episode_return=episode_return,
-            key=key,
-        )
+        final_world = self.world_state(jax.vmap(env.policy_inputs)(env_state))
+        _, last_value = self.critic.step(state.critic_params, critic_carry, final_world, starts)
+        new_state = state.replace(env_state=env_state, actor_carry=actor_carry, critic_carry=critic_carry,
+                                  episode_start=starts, episode_return=episode_return, key=key)
         return new_state, transitions, last_value
 
     # ------------------------------------------------------------------------------------------------- losses
@@ -628,14 +658,7 @@ def check_config(config) -> None:
 
 build = MAPPO.build
 
-
-def _register():
-    from cashmarl.training.config import AlgorithmEntry, register_algorithm
-
-    return register_algorithm(
-        AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=MAPPO.build, preset=paper_preset,
-                       check=check_config, network=paper_network)
-    )
-
-
-ENTRY = _register()
+ENTRY = config_lib.register_algorithm(
+    config_lib.AlgorithmEntry(name="mappo", config_cls=MAPPOConfig, build=MAPPO.build, preset=paper_preset,
+                              check=check_config, network=paper_network)
+)

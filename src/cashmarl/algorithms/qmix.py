@@ -367,7 +367,7 @@ def make_train(config: config_lib.TrainConfig):
     return _make_train(config, QMIX(config))
 
 
-config_lib.register_algorithm(
+ENTRY = config_lib.register_algorithm(
     config_lib.AlgorithmEntry(name="qmix", config_cls=QMIXConfig, build=QMIX.build, preset=preset, check=_check,
                               network=paper_network)
 )

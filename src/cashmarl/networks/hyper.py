@@ -30,8 +30,8 @@ class _OutputLayer(nn.Module):
 
     The hypernetwork's output is the flattened kernel ``[in, out]`` of a generated layer. :meth:`apply_generated`
     computes that layer's output ``x @ K(h)`` straight from the features ``h`` as one 3-operand contraction, without
-    materialising a kernel per row: the same numbers up to summation order, and a faster backward pass (docs/networks.md,
-    "Performance notes").
+    materialising a kernel per row: the same numbers up to summation order, and a faster backward pass
+    (docs/networks.md, "Performance notes").
     """
 
     in_features: int

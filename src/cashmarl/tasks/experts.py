@@ -5,7 +5,8 @@ Both experts re-plan every step and steer each robot with the reference's bang-b
 when the student is capability-unaware (ref. 46).
 
 References:
-  the reference code's experts (GT-STAR-Lab/CASH, ``baselines/imitation_learning/dagger.py``); docs/deviations.md, ref. 44-46.
+  the reference code's experts (GT-STAR-Lab/CASH, ``baselines/imitation_learning/dagger.py``);
+  docs/deviations.md, ref. 44-46.
 """
 
 from __future__ import annotations

@@ -73,10 +73,102 @@ def _broadcast_teams(teams, episodes: int, num_agents: int, num_capabilities: in
     return teams
 
 
+@struct.dataclass
+class Transition:
+    """One step of :func:`play` for ``E`` parallel episodes, time-major once stacked (``[T, E, ...]``), in the spirit
+    of PureJaxRL's ``Transition``.
+
+    Attributes:
+      inputs: the policy inputs acted on (``[E, N, ...]`` per field); None when not kept.
+      resets: ``[E]`` this step started an episode (the carry was zeroed before it).
+      actions: ``[E, N]`` int32 actions taken.
+      rewards: ``[E, N]`` each robot's reward.
+      team_rewards: ``[E]`` reward summed over robots.
+      dones: ``[E]`` the episode ended with this step.
+      info: the env's per-env metrics of the step.
+      extras: whatever the acting function returned besides carry and actions (log-probabilities, values, labels…).
+    """
+
+    inputs: Any
+    resets: jax.Array
+    actions: jax.Array
+    rewards: jax.Array
+    team_rewards: jax.Array
+    dones: jax.Array
+    info: dict
+    extras: Any
+
+
+def _split_act_env(step_key):
+    key_act, key_env = jax.random.split(step_key)
+    return key_act, key_env
+
+
+def play(env, act, carry, key, episodes: int, teams=None, *, length: int | None = None, keep_inputs: bool = True,
+         split_step_key: Callable = _split_act_env):
+    """The one episode loop of cashmarl: ``episodes`` whole episodes in parallel, ``length`` steps each.
+
+    Evaluation, QMIX's episodes, MAPPO's whole-episode windows and DAgger's labelled episodes all run through it; they
+    differ only in ``act``.
+
+    Args:
+      env: a :class:`~cashmarl.tasks.base.CapabilityEnv`.
+      act: ``act(carry, states, inputs, resets, key) -> (carry, actions [E, N], extras)`` with ``states`` the env
+        states (``[E, ...]``; the experts read them), ``inputs`` their :class:`PolicyInputs` and ``resets [E]`` the
+        episode starts (zero a recurrent carry before the step).
+      carry: the acting function's carry at the first step (e.g. ``network.initial_carry((E,))``, or None).
+      key: PRNG key for resets, the env and ``act``.
+      episodes: ``E``.
+      teams: None to draw every episode's team from ``env.teams``; else ``[N, m]`` (one team for all episodes) or
+        ``[E, N, m]`` explicit teams.
+      length: steps per episode (default ``env.max_steps``). The loop uses ``step_env``: every episode ends on its
+        last step, so an auto-reset would be wasted work.
+      keep_inputs: record every step's policy inputs (evaluation passes False).
+      split_step_key: ``step_key -> (act key, env key)``; the default splits in two (algorithms that drew more keys
+        per step before the loop was shared pass their split, so their numbers stay the same).
+
+    Returns:
+      ``(final carry, final env states [E, ...], Transition [T, E, ...])``.
+    """
+    key_reset, key_steps = jax.random.split(key)
+    reset_keys = jax.random.split(key_reset, episodes)
+    if teams is None:
+        _, state = jax.vmap(env.reset)(reset_keys)
+    else:
+        teams = _broadcast_teams(teams, episodes, env.num_agents, env.num_capabilities)
+        _, state = jax.vmap(env.reset_to_team)(reset_keys, teams)
+
+    def one_step(loop, step_key):
+        state, carry, first = loop
+        key_act, key_env = split_step_key(step_key)
+        inputs = jax.vmap(env.policy_inputs)(state)
+        resets = jnp.full((episodes,), first)
+        carry, actions, extras = act(carry, state, inputs, resets, key_act)
+        chex.assert_shape(actions, (episodes, env.num_agents))
+        _, state, rewards, dones, info = jax.vmap(env.step_env)(jax.random.split(key_env, episodes), state, actions)
+        transition = Transition(
+            inputs=inputs if keep_inputs else None,
+            resets=resets,
+            actions=actions,
+            rewards=jnp.stack([rewards[agent] for agent in env.agents], axis=-1),
+            team_rewards=sum(rewards[agent] for agent in env.agents),
+            dones=dones["__all__"],
+            info=info,
+            extras=extras,
+        )
+        return (state, carry, jnp.array(False)), transition
+
+    steps = env.max_steps if length is None else length
+    (state, carry, _), transitions = jax.lax.scan(
+        one_step, (state, carry, jnp.array(True)), jax.random.split(key_steps, steps)
+    )
+    return carry, state, transitions
+
+
 def rollout_episodes(
     env, policy: Policy, params, key, episodes: int, teams=None, keep_inputs: bool = True
 ) -> Episodes:
-    """Plays ``episodes`` full episodes (``env.max_steps`` steps each) in parallel with ``policy``.
+    """Plays ``episodes`` full episodes (``env.max_steps`` steps each) in parallel with ``policy`` (:func:`play`).
 
     Args:
       env: a :class:`~cashmarl.tasks.base.CapabilityEnv`.
@@ -91,36 +183,17 @@ def rollout_episodes(
     Returns:
       :class:`Episodes`, ``inputs`` left None when ``keep_inputs`` is False.
     """
-    key_reset, key_steps = jax.random.split(key)
-    reset_keys = jax.random.split(key_reset, episodes)
-    if teams is None:
-        _, state = jax.vmap(env.reset)(reset_keys)
-    else:
-        teams = _broadcast_teams(teams, episodes, env.num_agents, env.num_capabilities)
-        _, state = jax.vmap(env.reset_to_team)(reset_keys, teams)
-    carry = policy.init_carry((episodes,))
 
-    def one_step(loop, step_key):
-        state, carry, first = loop
-        key_act, key_env = jax.random.split(step_key)
-        inputs = jax.vmap(env.policy_inputs)(state)
-        resets = jnp.full((episodes,), first)
-        carry, actions = policy.act(params, carry, inputs, resets, key_act)
-        chex.assert_shape(actions, (episodes, env.num_agents))
-        action_dict = {agent: actions[:, i] for i, agent in enumerate(env.agents)}
-        # step_env: an episode is exactly max_steps long and ends here, so the auto-reset of `step` is wasted work.
-        _, state, rewards, dones, info = jax.vmap(env.step_env)(
-            jax.random.split(key_env, episodes), state, action_dict
-        )
-        team_rewards = sum(rewards[agent] for agent in env.agents)
-        out = (inputs if keep_inputs else None, actions, team_rewards, dones["__all__"], info)
-        return (state, carry, jnp.array(False)), out
+    def act(carry, states, inputs, resets, key):
+        del states
+        carry, actions = policy.act(params, carry, inputs, resets, key)
+        return carry, actions, None
 
-    _, (inputs, actions, team_rewards, dones, infos) = jax.lax.scan(
-        one_step, (state, carry, jnp.array(True)), jax.random.split(key_steps, env.max_steps)
-    )
-    final_info = jax.tree.map(lambda x: x[-1], infos)
-    return Episodes(inputs=inputs, actions=actions, team_rewards=team_rewards, dones=dones, final_info=final_info)
+    _, _, played = play(env, act, policy.init_carry((episodes,)), key, episodes, teams=teams,
+                        keep_inputs=keep_inputs)
+    final_info = jax.tree.map(lambda x: x[-1], played.info)
+    return Episodes(inputs=played.inputs, actions=played.actions, team_rewards=played.team_rewards,
+                    dones=played.dones, final_info=final_info)
 
 
 def episode_metrics(episodes: Episodes) -> dict[str, jax.Array]:

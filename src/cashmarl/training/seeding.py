@@ -7,6 +7,7 @@ seed ``i``          ``fold_in(PRNGKey(run.seed), i)``                           
 evaluation          ``fold_in(fold_in(seed key, EVAL_STREAM), update)``          the engine's evaluations
 fixed teams         ``PRNGKey(run.seed + TEAM_OFFSET)``                          :func:`seed_team`
 evaluation teams    ``fold_in(PRNGKey(eval seed), EVAL_TEAMS_STREAM)``           ``cashmarl eval`` pools
+render team         ``fold_in(PRNGKey(episode seed), RENDER_TEAM_STREAM)``       ``cashmarl render``
 ==================  ==========================================================  ==========================
 
 Seed ``i``'s key does not depend on how seeds are grouped into compiled programs, and evaluating more or less often
@@ -23,8 +24,10 @@ import jax
 EVAL_STREAM = 0x5EED_E7A1
 TEAM_OFFSET = 7919
 EVAL_TEAMS_STREAM = 0x7EA5
+RENDER_TEAM_STREAM = 1
 
-__all__ = ["seed_key", "seed_keys", "eval_key", "team_key", "seed_teams", "seed_team", "eval_teams_key"]
+__all__ = ["seed_key", "seed_keys", "eval_key", "team_key", "seed_teams", "seed_team", "eval_teams_key",
+           "render_team_key"]
 
 
 def seed_key(base_seed: int, index: int) -> jax.Array:
@@ -66,3 +69,8 @@ def seed_team(teamset, run_config, seed: int):
 def eval_teams_key(eval_seed: int) -> jax.Array:
     """The key ``cashmarl eval`` draws a pool's episode teams with (the same draws for every seed of the run)."""
     return jax.random.fold_in(jax.random.PRNGKey(eval_seed), EVAL_TEAMS_STREAM)
+
+
+def render_team_key(episode_key: jax.Array) -> jax.Array:
+    """The key ``cashmarl render`` draws the episode's team with when no ``--team`` is given."""
+    return jax.random.fold_in(episode_key, RENDER_TEAM_STREAM)
