@@ -500,3 +500,17 @@ def test_bad_configs_fail_with_clear_errors(baselines):
         baselines["rnn-exp"].net.decoder_weights(baselines["rnn-exp"].params, None, random_inputs(0, (1,)))
     with pytest.raises(ValueError, match="num_teammates"):
         InputSpec(6, 2, 3, 3, 5)
+
+
+def test_architecture_properties_answer_what_the_code_asks():
+    from cashmarl.networks.agents import Architecture as A
+
+    def having(prop):
+        return {a.value for a in A if getattr(a, prop)}
+
+    assert having("sees_capabilities") == {"cash", "rnn-exp", "indv"}  # rnn-imp / rnn-id: critic and mixer get none
+    assert having("size_free") == {"cash", "rnn-exp", "rnn-imp"}
+    assert having("per_robot_parameters") == having("needs_fixed_team") == {"indv"}
+    assert having("trains_on_fixed_team") == {"indv", "rnn-id"}
+    assert having("needs_full_observation") == {"rnn-id"}
+    assert A.RNN_ID.reference_quirks() == {"bias_hyper_init": "reference", "id_dim": 5}
