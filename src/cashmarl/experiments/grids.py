@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Mapping
 
+from cashmarl.tasks.registry import TaskTable
 from cashmarl.training import config as config_lib
 
 __all__ = [
@@ -45,7 +46,7 @@ __all__ = [
 BUDGETS = ("smoke", "cpu", "paper")
 ALGORITHMS = ("qmix", "mappo", "dagger")
 ALGORITHM_LABELS = {"qmix": "QMIX", "mappo": "MAPPO", "dagger": "DAgger"}
-TASK_LABELS = {"firefighting": "Firefighting", "mining": "Mining"}
+TASK_LABELS = TaskTable(lambda entry: entry.label)  # each registered task's label (its registry entry)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -28,7 +28,7 @@ from cashmarl.tasks.base import CapabilityEnv
 from cashmarl.tasks.firefighting import Firefighting
 from cashmarl.tasks.mining import Mining
 
-__all__ = ["TaskEntry", "register_task", "task_entry", "task_names", "make", "expert_policy"]
+__all__ = ["TaskEntry", "TaskTable", "register_task", "task_entry", "task_names", "make", "expert_policy"]
 
 TEAM_SPLITS = ("train", "test")
 """Team tables every registered task provides for each of its built-in team sizes."""
@@ -178,6 +178,29 @@ def task_entry(name: str) -> TaskEntry:
     if key not in _ALIASES:
         raise ValueError(f"unknown task {name!r}; allowed: {', '.join(_REGISTRY)}")
     return _REGISTRY[_ALIASES[key]]
+
+
+class TaskTable(Mapping):
+    """A read-only ``{task: value}`` view of one field of the registered tasks, e.g. ``TaskTable(lambda e: e.label)``
+    (always current: a task registered later appears in it). Only canonical names are keys, not aliases."""
+
+    def __init__(self, value: Callable[[TaskEntry], Any]):
+        self._value = value
+
+    def __getitem__(self, task):
+        entry = _REGISTRY.get(task) if isinstance(task, str) else None
+        if entry is None:
+            _load_plugins()
+            entry = _REGISTRY.get(task) if isinstance(task, str) else None
+        if entry is None:
+            raise KeyError(task)
+        return self._value(entry)
+
+    def __iter__(self):
+        return iter(task_names())
+
+    def __len__(self):
+        return len(task_names())
 
 
 def make(name: str, teams="train", **options):

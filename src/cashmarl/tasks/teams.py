@@ -35,6 +35,8 @@ import numpy as np
 import yaml
 
 from cashmarl.io import atomic_write_text
+from cashmarl.tasks.registry import TaskTable
+from cashmarl.tasks.registry import task_entry as _task_entry
 
 __all__ = [
     "CAPABILITY_NAMES",
@@ -52,40 +54,12 @@ __all__ = [
     "teamset_to_yaml",
 ]
 
-class _RegistryView(Mapping):
-    """A read-only ``{task: value}`` view of one field of the task registry (the registry is the one place)."""
-
-    def __init__(self, value):
-        self._value = value
-
-    def __getitem__(self, task):
-        from cashmarl.tasks.registry import task_entry
-
-        if not isinstance(task, str):
-            raise KeyError(task)
-        try:
-            entry = task_entry(task)
-        except ValueError:
-            raise KeyError(task) from None
-        if entry.name != task:  # aliases are for make(); team data names the canonical task
-            raise KeyError(task)
-        return self._value(entry)
-
-    def __iter__(self):
-        from cashmarl.tasks.registry import task_names
-
-        return iter(task_names())
-
-    def __len__(self):
-        return len(tuple(iter(self)))
-
-
 # Per registered task: its capability names in the order of its tables (Firefighting: water_capacity, acceleration;
 # Mining: concrete_capacity, lumber_capacity, material 0 = concrete), its default team size and the team sizes with
 # built-in tables (the paper's 3 / 4 robots, and 12 for its "Training on Larger Teams" appendix).
-CAPABILITY_NAMES: Mapping[str, tuple[str, ...]] = _RegistryView(lambda entry: entry.capability_names)
-DEFAULT_NUM_AGENTS: Mapping[str, int] = _RegistryView(lambda entry: entry.default_num_agents)
-_BUILTIN_NUM_AGENTS: Mapping[str, tuple[int, ...]] = _RegistryView(lambda entry: entry.team_sizes)
+CAPABILITY_NAMES: Mapping[str, tuple[str, ...]] = TaskTable(lambda entry: entry.capability_names)
+DEFAULT_NUM_AGENTS: Mapping[str, int] = TaskTable(lambda entry: entry.default_num_agents)
+_BUILTIN_NUM_AGENTS: Mapping[str, tuple[int, ...]] = TaskTable(lambda entry: entry.team_sizes)
 
 # Split names accepted by `builtin_teams`; aliases map to the stored table.
 # "train-reference" is the reference code's training distribution (ref. 1, 23): Firefighting samples
@@ -531,9 +505,7 @@ def builtin_team_file(task: str, split: str, num_agents: int | None = None):
     if not isinstance(split, str) or split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; allowed: {', '.join(SPLITS)}")
     stored = "train" if SPLITS[split] == "train-reference" else SPLITS[split]
-    from cashmarl.tasks.registry import task_entry
-
-    return task_entry(task).teams[num_agents][stored]
+    return _task_entry(task).teams[num_agents][stored]
 
 
 def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamSet:
