@@ -31,12 +31,12 @@ from flax import struct
 from cashmarl.algorithms.targets import generalized_advantage_estimates
 from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_agent_network, make_critic
 from cashmarl.tasks.base import PolicyInputs
+from cashmarl.training import config as config_lib
 from cashmarl.training import optim
 from cashmarl.training import rollout as shared_rollout
-from cashmarl.training import config as config_lib
 from cashmarl.training import seeding
-from cashmarl.training.engine import ProgramCache
 from cashmarl.training.config import agent_network_config, architecture_of, paper_network_widths, paper_team_section
+from cashmarl.training.engine import ProgramCache
 
 
 @dataclass(frozen=True)
