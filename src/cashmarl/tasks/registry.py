@@ -28,7 +28,8 @@ from cashmarl.tasks.base import CapabilityEnv
 from cashmarl.tasks.firefighting import Firefighting
 from cashmarl.tasks.mining import Mining
 
-__all__ = ["TaskEntry", "TaskTable", "register_task", "task_entry", "task_names", "make", "expert_policy"]
+__all__ = ["TaskEntry", "TaskTable", "register_task", "task_entry", "task_names", "packaged_team_tables", "make",
+           "expert_policy"]
 
 TEAM_SPLITS = ("train", "test")
 """Team tables every registered task provides for each of its built-in team sizes."""
@@ -244,8 +245,11 @@ def expert_policy(name: str, **options):
 # The built-in tasks
 
 
-def _builtin_tables(task: str, sizes: tuple[int, ...]) -> dict:
-    data = importlib.resources.files("cashmarl.tasks").joinpath("data")
+def packaged_team_tables(task: str, sizes: tuple[int, ...], package: str = "cashmarl.tasks",
+                         folder: str = "data") -> dict:
+    """``{size: {"train": file, "test": file}}`` of team files shipped inside a package, named
+    ``<folder>/<task>_<size>_<split>.yaml`` (the layout of the built-in tables): the ``teams`` of a registration."""
+    data = importlib.resources.files(package).joinpath(folder)
     return {n: {split: data.joinpath(f"{task}_{n}_{split}.yaml") for split in TEAM_SPLITS} for n in sizes}
 
 
@@ -253,12 +257,12 @@ def _register_builtin_tasks() -> None:
     from cashmarl.tasks import drawing, experts
 
     register_task(
-        "firefighting", Firefighting, teams=_builtin_tables("firefighting", (3, 12)),
+        "firefighting", Firefighting, teams=packaged_team_tables("firefighting", (3, 12)),
         expert=experts.firefighting_expert, reference_expert_options={"assignment": "reference"},
         label="Firefighting", draw=drawing.draw_firefighting, aliases=("fire", "simple_fire"),
     )
     register_task(
-        "mining", Mining, teams=_builtin_tables("mining", (4, 12)), expert=experts.mining_expert, label="Mining",
+        "mining", Mining, teams=packaged_team_tables("mining", (4, 12)), expert=experts.mining_expert, label="Mining",
         draw=drawing.draw_mining, aliases=("transport", "simple_transport", "hmt"),
     )
 
