@@ -78,11 +78,14 @@ class RobotariumTask(CapabilityEnv):
 
     @classmethod
     def builtin_team_file(cls, split: str, num_agents: int | None = None):
+        """The packaged table of ``split`` for a team size, as registered for the task (``register_task(teams=)``)."""
+        from cashmarl.tasks.registry import task_entry
+
         num_agents = cls.default_num_agents if num_agents is None else int(num_agents)
         if split not in SPLITS:
             raise ValueError(f"unknown split {split!r} for {cls.name}; allowed: {', '.join(SPLITS)}")
-        resource = importlib.resources.files("cashmarl.tasks").joinpath("data", f"{cls.name}_{num_agents}_{split}.yaml")
-        if not resource.is_file():
+        resource = task_entry(cls.name).teams.get(num_agents, {}).get(split)
+        if resource is None:
             raise ValueError(f"no built-in {cls.name} {split!r} teams for num_agents={num_agents}; "
                              "pass your own team file for other sizes")
         return resource

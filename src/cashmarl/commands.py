@@ -1,9 +1,10 @@
-"""Argument parsers and handlers of ``cashmarl eval``, ``cashmarl render`` and ``cashmarl reproduce``.
+"""The ``cashmarl eval``, ``cashmarl render`` and ``cashmarl reproduce`` subcommands (the CLI layer).
 
-``cashmarl.cli`` registers them with :func:`add_parsers` (or the three ``add_*_parser`` functions); each parser sets
-``handler`` to its ``run_*`` function, which returns the process exit status. Bad input (missing run, unreadable team
-file, unknown experiment or budget, unwritable output) prints one line ``cashmarl: error: …`` on stderr
-(:func:`cashmarl.errors.report`), returns 2 and writes nothing; outputs and numbers are checked before any work.
+Each registers with :func:`cashmarl.cli.subcommand`, the one registration mechanism of the command line, as
+``add_*_arguments(parser)`` and a ``run_*(args) -> exit status``; ``cashmarl.cli`` imports this module when it builds
+its parser. Bad input (missing run, unreadable team file, unknown experiment or budget, unwritable output) prints one
+line ``cashmarl: error: …`` on stderr (:func:`cashmarl.errors.report`), returns 2 and writes nothing; outputs and
+numbers are checked before any work.
 """
 
 from __future__ import annotations
@@ -12,17 +13,10 @@ import argparse
 from pathlib import Path
 
 from cashmarl import errors
+from cashmarl.cli import subcommand
 from cashmarl.io import check_output_file, write_json_atomic
 
-__all__ = [
-    "add_parsers",
-    "add_eval_parser",
-    "add_render_parser",
-    "add_reproduce_parser",
-    "run_eval",
-    "run_render",
-    "run_reproduce",
-]
+__all__ = ["run_eval", "run_render", "run_reproduce"]
 
 
 def _fail(args, error: Exception) -> int:
@@ -66,16 +60,12 @@ def _frames_per_second(text: str) -> float:
 # cashmarl eval
 
 
-def add_eval_parser(subparsers) -> argparse.ArgumentParser:
-    parser = subparsers.add_parser(
-        "eval",
-        help="evaluate a trained run greedily (success, return, fires/makespan, SND)",
-        description=(
-            "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
-            "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
-            "--json also writes the numbers (per seed, mean ± std, 95% bootstrap CI, per team). A team file of "
-            "another team size works for CASH / RNN-EXP / RNN-IMP runs trained with task.neighbours=k."
-        ),
+def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
+        "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
+        "--json also writes the numbers (per seed, mean ± std, 95% bootstrap CI, per team). A team file of "
+        "another team size works for CASH / RNN-EXP / RNN-IMP runs trained with task.neighbours=k."
     )
     parser.add_argument("run", help="run folder written by `cashmarl train`")
     parser.add_argument("--teams", default="test",
@@ -85,10 +75,9 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--update", type=_non_negative_int, default=None,
                         help="evaluate this checkpoint (its update number) instead of the newest")
     parser.add_argument("--json", default=None, metavar="OUT", help="also write the results as JSON to OUT")
-    parser.set_defaults(handler=run_eval)
-    return parser
 
 
+@subcommand("eval", "evaluate a trained run greedily (success, return, fires/makespan, SND)", _add_eval_arguments)
 def run_eval(args) -> int:
     from cashmarl.evaluation import evaluate
 
@@ -110,15 +99,11 @@ def run_eval(args) -> int:
 # cashmarl render
 
 
-def add_render_parser(subparsers) -> argparse.ArgumentParser:
-    parser = subparsers.add_parser(
-        "render",
-        help="animate one episode of a trained run (or the expert) as a GIF",
-        description=(
-            "Play one greedy episode and write it as an animated GIF (one frame per step plus the reset). Robots "
-            "are drawn by capability; fires (covered or not) or deposits, site and remaining quotas; the title shows "
-            "the step's team reward, the return so far and success. `--policy expert` needs no run (give --task)."
-        ),
+def _add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Play one greedy episode and write it as an animated GIF (one frame per step plus the reset). Robots "
+        "are drawn by capability; fires (covered or not) or deposits, site and remaining quotas; the title shows "
+        "the step's team reward, the return so far and success. `--policy expert` needs no run (give --task)."
     )
     parser.add_argument("run", nargs="?", default=None, help="run folder (omit with --policy expert and --task)")
     parser.add_argument("--policy", default="learned", help="'learned' (the run's policy, default) or 'expert'")
@@ -131,8 +116,6 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--run-seed", type=int, default=0, help="which training seed's policy (default 0)")
     parser.add_argument("--fps", type=_frames_per_second, default=10.0, help="frames per second (default 10)")
     parser.add_argument("--out", default="rollout.gif", help="output GIF (default rollout.gif)")
-    parser.set_defaults(handler=run_render)
-    return parser
 
 
 def _render_team(env, teamset, team_arg, key):
@@ -142,7 +125,9 @@ def _render_team(env, teamset, team_arg, key):
     from cashmarl.evaluation.render import parse_team
 
     if team_arg is None:
-        return np.asarray(teamset.sample(jax.random.fold_in(key, 1)))
+        from cashmarl.training.seeding import render_team_key
+
+        return np.asarray(teamset.sample(render_team_key(key)))
     text = str(team_arg).strip()
     if text.isdigit():
         if teamset.teams is None:
@@ -154,11 +139,12 @@ def _render_team(env, teamset, team_arg, key):
     return parse_team(text, env)
 
 
+@subcommand("render", "animate one episode of a trained run (or the expert) as a GIF", _add_render_arguments)
 def run_render(args) -> int:
     import jax
 
-    import cashmarl
     from cashmarl.evaluation import render
+    from cashmarl.tasks.registry import make, task_names
 
     try:
         out = check_output_file(args.out, what="--out", suffixes=(".gif",))
@@ -169,8 +155,8 @@ def run_render(args) -> int:
             if args.policy != "expert":
                 raise ValueError("give a run folder, or --policy expert with --task")
             if args.task is None:
-                raise ValueError("--policy expert without a run needs --task (firefighting or mining)")
-            env = cashmarl.make(args.task, teams=args.teams)
+                raise ValueError(f"--policy expert without a run needs --task ({' or '.join(task_names())})")
+            env = make(args.task, teams=args.teams)
             teamset = env.teams
             label = f"{env.name} — expert"
         else:
@@ -182,7 +168,7 @@ def run_render(args) -> int:
             label = f"{c.algo} {c.network.architecture} — {env.name}"
         team = _render_team(env, teamset, args.team, key)
         if team.shape[0] != env.num_agents and args.run is None:
-            env = cashmarl.make(env.name, teams=teamset.fixed(team))  # the expert plays any team size
+            env = make(env.name, teams=teamset.fixed(team))  # the expert plays any team size
         if args.policy == "expert":
             act, carry = render.expert_actor(env), None
             if args.run is not None:
@@ -200,19 +186,15 @@ def run_render(args) -> int:
 # cashmarl reproduce
 
 
-def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
+def _add_reproduce_arguments(parser: argparse.ArgumentParser) -> None:
     from cashmarl.experiments import grids
 
-    parser = subparsers.add_parser(
-        "reproduce",
-        help="run a paper experiment end to end (train, evaluate, tables, curves)",
-        description=(
-            "Train the experiment's grid (algorithms x tasks x architectures x seeds) into DIR/runs/, evaluate every "
-            "run on training (ID) and test (OOD) teams, and write DIR/<experiment>.md/.csv (mean ± std over seeds "
-            "+ 95% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
-            f"reused, partial ones resumed. Experiments: {', '.join(grids.EXPERIMENTS)}. Budgets: "
-            f"{', '.join(grids.BUDGETS)} (see docs/experiments.md)."
-        ),
+    parser.description = (
+        "Train the experiment's grid (algorithms x tasks x architectures x seeds) into DIR/runs/, evaluate every "
+        "run on training (ID) and test (OOD) teams, and write DIR/<experiment>.md/.csv (mean ± std over seeds "
+        "+ 95% bootstrap CI), learning-curve PNGs and the parameter-count table. Resumable: finished runs are "
+        f"reused, partial ones resumed. Experiments: {', '.join(grids.EXPERIMENTS)}. Budgets: "
+        f"{', '.join(grids.BUDGETS)} (see docs/experiments.md)."
     )
     parser.add_argument("experiment", help=f"one of {', '.join(grids.EXPERIMENTS)}")
     parser.add_argument("--budget", default="smoke", help=f"{' | '.join(grids.BUDGETS)} (default smoke)")
@@ -221,10 +203,10 @@ def add_reproduce_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--tasks", default=None, help="comma-separated subset of its tasks")
     parser.add_argument("--architectures", default=None, help="comma-separated subset of its architectures")
     parser.add_argument("--seeds", type=_positive_int, default=None, help="seeds per configuration (default: budget's)")
-    parser.set_defaults(handler=run_reproduce)
-    return parser
 
 
+@subcommand("reproduce", "run a paper experiment end to end (train, evaluate, tables, curves)",
+            _add_reproduce_arguments)
 def run_reproduce(args) -> int:
     from cashmarl.experiments.reproduce import reproduce
 
@@ -237,9 +219,3 @@ def run_reproduce(args) -> int:
         print(path)
     return 0
 
-
-def add_parsers(subparsers) -> None:
-    """Adds ``eval``, ``render`` and ``reproduce`` to a ``parser.add_subparsers()`` object."""
-    add_eval_parser(subparsers)
-    add_render_parser(subparsers)
-    add_reproduce_parser(subparsers)
