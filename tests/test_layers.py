@@ -9,9 +9,18 @@ import pytest
 PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
 
 
-def test_imports_follow_the_layers(capsys):
+def _quiet_lint_imports(monkeypatch):
+    # lint_imports calls logging.config.dictConfig, which closes every existing logging handler, pytest's capture
+    # handlers included ("I/O operation on closed file" once another test module ran in the process).
+    from importlinter import cli
+
+    monkeypatch.setattr(cli, "_configure_logging", lambda verbose: None)
+    return cli.lint_imports
+
+
+def test_imports_follow_the_layers(capsys, monkeypatch):
     pytest.importorskip("importlinter", reason="the dev extra installs import-linter")
-    from importlinter.cli import lint_imports
+    lint_imports = _quiet_lint_imports(monkeypatch)
 
     status = lint_imports(config_filename=str(PYPROJECT), cache_dir=None, no_logo=True)
     report = capsys.readouterr().out
@@ -25,7 +34,8 @@ def test_the_contract_rejects_an_upward_import(tmp_path, monkeypatch, capsys):
     import shutil
 
     import cashmarl
-    from importlinter.cli import lint_imports
+
+    lint_imports = _quiet_lint_imports(monkeypatch)
 
     copy = tmp_path / "src" / "cashmarl"
     shutil.copytree(Path(cashmarl.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
