@@ -336,4 +336,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m cashmarl.cli`: run the importable cashmarl.cli, the module cashmarl.commands registers its
+    # subcommands in (this file runs as __main__, a second copy with its own SUBCOMMANDS).
+    from cashmarl import cli as _cli
+
+    sys.exit(_cli.main())
