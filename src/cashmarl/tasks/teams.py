@@ -7,7 +7,7 @@ A team is ``N`` robots, each a vector of named capabilities in the task's order
 * a **pool** ``[P, m]`` of robots: a team is ``team_size`` robots drawn without replacement, in random order
   (the paper's Firefighting training distribution), or
 * a list of explicit **teams** ``[T, N, m]``: a team is one row drawn uniformly, member order kept
-  (Mining training, every test table; known_bugs 16).
+  (Mining training, every test table; ref. 16).
 
 The paper's appendix tables ship as YAML files in ``cashmarl/tasks/data/`` (:func:`builtin_teams`); users load
 their own with :func:`load_teams` (YAML or JSON, same format) and export/edit with :func:`save_teams`.
@@ -35,6 +35,8 @@ import numpy as np
 import yaml
 
 from cashmarl.io import atomic_write_text, load_yaml, read_text
+from cashmarl.tasks.registry import TaskTable
+from cashmarl.tasks.registry import task_entry as _task_entry
 
 __all__ = [
     "CAPABILITY_NAMES",
@@ -52,21 +54,16 @@ __all__ = [
     "teamset_to_yaml",
 ]
 
-# The project-wide capability names, in the order of the paper's tables: Firefighting (radius, accel),
-# Mining (1st material = concrete, 2nd = lumber; known_bugs 14).
-CAPABILITY_NAMES: dict[str, tuple[str, ...]] = {
-    "firefighting": ("water_capacity", "acceleration"),
-    "mining": ("concrete_capacity", "lumber_capacity"),
-    # Robotarium tasks (their training/test splits are capability-set files; explicit team files use TeamSet)
-    "material_transport": ("speed", "capacity"),
-    "predator_capture_prey": ("sensing_radius", "capture_radius"),
-}
-# The paper's main team sizes; 12 is the "Training on Larger Teams" appendix.
-DEFAULT_NUM_AGENTS: dict[str, int] = {"firefighting": 3, "mining": 4}
-_BUILTIN_NUM_AGENTS: dict[str, tuple[int, ...]] = {"firefighting": (3, 12), "mining": (4, 12)}
+# Per registered task: its capability names in the order of its tables (Firefighting: water_capacity, acceleration;
+# Mining: concrete_capacity, lumber_capacity, material 0 = concrete; Material Transport: speed, capacity; Predator
+# Capture Prey: sensing_radius, capture_radius), its default team size and the team sizes with built-in tables (the
+# paper's 3 / 4 robots, and 12 for its "Training on Larger Teams" appendix).
+CAPABILITY_NAMES: Mapping[str, tuple[str, ...]] = TaskTable(lambda entry: entry.capability_names)
+DEFAULT_NUM_AGENTS: Mapping[str, int] = TaskTable(lambda entry: entry.default_num_agents)
+_BUILTIN_NUM_AGENTS: Mapping[str, tuple[int, ...]] = TaskTable(lambda entry: entry.team_sizes)
 
 # Split names accepted by `builtin_teams`; aliases map to the stored table.
-# "train-reference" is the reference code's training distribution (known_bugs 1, 23): Firefighting samples
+# "train-reference" is the reference code's training distribution (ref. 1, 23): Firefighting samples
 # `choice(num_agents)` from the first N pool entries only, i.e. one fixed team in random order; Mining's
 # reference training distribution already equals the paper table.
 SPLITS: dict[str, str] = {
@@ -198,7 +195,7 @@ class TeamSet:
         """Which robots/team :meth:`sample` picks for ``key``: ``[N]`` pool rows, or a scalar team index. jit-able."""
         if self.pool is not None:
             # Whole pool, without replacement, random order: the paper's intended training sampling
-            # (known_bugs 1); the reference drew from `arange(N)` instead (split "train-reference").
+            # (ref. 1); the reference drew from `arange(N)` instead (split "train-reference").
             return jax.random.choice(key, self.pool.shape[0], (self.team_size,), replace=False)
         return jax.random.randint(key, (), 0, self.teams.shape[0])
 
@@ -219,7 +216,7 @@ class TeamSet:
     def fixed(self, index_or_array) -> TeamSet:
         """A one-team set: ``teams[index]`` of this set, or an explicit ``[N, m]`` array for this task.
 
-        INDV / RNN-ID train each seed on one fixed team (known_bugs 57, 58); see :func:`per_seed_teams`.
+        INDV / RNN-ID train each seed on one fixed team (ref. 57, 58); see :func:`per_seed_teams`.
         """
         if isinstance(index_or_array, (int, np.integer)) and not isinstance(index_or_array, bool):
             if self.teams is None:
@@ -511,34 +508,41 @@ def _check_task_and_size(task: str, num_agents: int | None) -> int:
 
 
 def builtin_team_file(task: str, split: str, num_agents: int | None = None):
-    """The packaged YAML file (an ``importlib.resources`` Traversable) holding a built-in table."""
+    """Where a built-in table comes from: the source registered for it (a packaged YAML file, an
+    ``importlib.resources`` Traversable, for the built-in tasks; a path, a mapping or a TeamSet for others)."""
     num_agents = _check_task_and_size(task, num_agents)
     if not isinstance(split, str) or split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; allowed: {', '.join(SPLITS)}")
     stored = "train" if SPLITS[split] == "train-reference" else SPLITS[split]
-    resource = importlib.resources.files("cashmarl.tasks").joinpath("data", f"{task}_{num_agents}_{stored}.yaml")
-    if not resource.is_file():
-        raise ValueError(f"no built-in {task} {split!r} teams for num_agents={num_agents}; the validation split "
-                         f"exists for {', '.join(f'{t} ({n})' for t, n in DEFAULT_NUM_AGENTS.items())} only")
-    return resource
+    tables = _task_entry(task).teams[num_agents]
+    if stored not in tables:
+        having = [f"{t} ({n})" for t in CAPABILITY_NAMES for n, splits in _task_entry(t).teams.items()
+                  if stored in splits]
+        raise ValueError(f"no built-in {task} {split!r} teams for num_agents={num_agents}; the {stored} split "
+                         f"exists for {', '.join(having)} only")
+    return tables[stored]
 
 
 def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamSet:
-    """The paper's appendix table for ``task`` / ``split`` / team size (3 or 12 Firefighting, 4 or 12 Mining).
+    """A registered task's built-in table for ``split`` / team size (the paper's appendix tables for Firefighting,
+    3 or 12 robots, and Mining, 4 or 12 robots).
 
     Splits: ``train`` (= ``id``), ``test`` (= ``ood``), and ``train-reference`` — the reference code's training
-    distribution. For Firefighting that is the first ``N`` pool robots in random order (the reference's
-    ``choice(num_agents)`` bug, known_bugs 1/23; for N=12 this is our inference, the code has no 12-robot
-    Firefighting); for Mining it is the training table itself.
+    distribution. For a pool (Firefighting) that is the first ``N`` pool robots in random order (the reference code
+    samples ``choice(num_agents)``; for N=12 this is our inference, the code has no 12-robot Firefighting); for
+    explicit teams (Mining) it is the training table itself.
     """
-    resource = builtin_team_file(task, split, num_agents)
-    with importlib.resources.as_file(resource) as path:
-        teamset = load_teams(path, task=task)
+    source = builtin_team_file(task, split, num_agents)
+    if isinstance(source, (str, os.PathLike, Mapping, TeamSet)):
+        teamset = load_teams(source, task=task)
+    else:  # an importlib.resources Traversable (a file inside the installed package)
+        with importlib.resources.as_file(source) as path:
+            teamset = load_teams(path, task=task)
     if SPLITS[split] == "train-reference" and teamset.pool is not None:
         n = teamset.team_size
         teamset = TeamSet(task, teamset.capability_names, n, teamset.pool[:n], None, split="train-reference",
                           description=f"reference-code training distribution: the first {n} robots of the "
-                                      "training pool, in random order (known_bugs 1)",
+                                      "training pool, in random order (the reference code's sampling)",
                           source=f"{teamset.source} (train-reference)")
     elif SPLITS[split] == "train-reference":
         teamset = dataclasses.replace(teamset, split="train-reference")
@@ -548,8 +552,13 @@ def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamS
 def resolve_teams(spec, task: str, num_agents: int | None = None) -> TeamSet:
     """Turn a user's team choice into a TeamSet: a split name, a file path, a mapping or a TeamSet.
 
-    ``num_agents``, if given, must equal the set's team size (a split name picks the table of that size).
+    ``num_agents``, if given, must equal the set's team size (a split name picks the table of that size). A task
+    class with its own ``resolve_teams(spec, num_agents)`` (the Robotarium tasks: capability-set files and their
+    ``deployment`` split) resolves its teams itself.
     """
+    own = getattr(_task_entry(task).env_class, "resolve_teams", None)
+    if own is not None:
+        return own(spec, num_agents)
     if isinstance(spec, str) and spec in SPLITS:  # a split name wins over a same-named relative file
         return builtin_teams(task, spec, num_agents)
     teamset = load_teams(spec, task=task)
@@ -562,7 +571,7 @@ def per_seed_teams(teamset: TeamSet, num_seeds: int, key) -> jnp.ndarray:
     """One fixed team per training seed, ``[S, N, m]`` float32, drawn from ``teamset`` (INDV / RNN-ID).
 
     The paper trains "each seed on a single unique multi-robot team"; the reference used one team for all seeds
-    (known_bugs 57). Explicit teams are dealt without replacement (a shuffled table, reshuffled once exhausted);
+    (ref. 57). Explicit teams are dealt without replacement (a shuffled table, reshuffled once exhausted);
     pool teams are drawn per seed, redrawing (up to 100 times) a team some earlier seed already has, so seeds
     get distinct teams whenever the pool allows it. Deterministic per ``key``; runs on the host (setup code).
     """
