@@ -35,6 +35,18 @@ PAPER_CASH_OOD = {
 }
 
 
+def train_to_target(config, run_dir: Path) -> dict:
+    """Trains one config (its ``run.stop_metric`` / ``run.time_limit_s`` decide where it stops) and returns the row
+    both seed benchmarks print: reached, wall-clock (compile included), env steps, final ID / OOD success."""
+    start = time.perf_counter()
+    result = engine.train_from_config(config, run_dir=run_dir, overwrite=True)
+    metrics = result.final_eval["metrics"]
+    return {"seed": config.run.seed, "reached": bool(result.final_eval["reached_stop_at"]),
+            "wall_s": round(time.perf_counter() - start, 1), "run_s": round(result.final_eval["wall_s"], 1),
+            "compile_s": round(result.compile_s, 1), "env_steps": result.final_eval["env_steps"],
+            "id": metrics["eval_id/success"]["mean"], "ood": metrics["eval_ood/success"]["mean"]}
+
+
 def median(values: list[float]) -> float:
     ordered = sorted(values)
     mid = len(ordered) // 2
@@ -66,15 +78,7 @@ def main(argv=None) -> int:
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         config = C.build_config(args.algo, args.task, args.arch, preset_name=args.preset,
                                 overrides=C.deep_merge(overrides, {"run": {"seed": seed}}))
-        start = time.perf_counter()
-        result = engine.train_from_config(
-            config, run_dir=Path(args.out) / f"{args.algo}-{args.task}-{args.arch}-{args.preset}-s{seed}",
-            overwrite=True)
-        metrics = result.final_eval["metrics"]
-        row = {"seed": seed, "reached": bool(result.final_eval["reached_stop_at"]),
-               "wall_s": round(time.perf_counter() - start, 1), "compile_s": round(result.compile_s, 1),
-               "env_steps": result.final_eval["env_steps"], "id": metrics["eval_id/success"]["mean"],
-               "ood": metrics["eval_ood/success"]["mean"]}
+        row = train_to_target(config, Path(args.out) / f"{args.algo}-{args.task}-{args.arch}-{args.preset}-s{seed}")
         rows.append(row)
         print(json.dumps(row), file=sys.stderr, flush=True)
 

@@ -19,21 +19,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from cashmarl.training import config as C  # noqa: E402
-from cashmarl.training import engine  # noqa: E402
+from seed_robustness import PAPER_CASH_OOD, train_to_target  # noqa: E402  (this folder is on sys.path)
 
-# (algo, task) -> (paper OOD success of CASH, reference env steps, reference env-steps/s, reference compile s)
-PAPER = {
-    ("qmix", "firefighting"): (0.67, 5_000_000, 2900, 83),
-    ("qmix", "mining"): (0.88, 5_000_000, 2900, 83),
-    ("mappo", "firefighting"): (0.68, 10_000_000, 2400, 60),
-    ("mappo", "mining"): (0.83, 10_000_000, 2400, 60),
-}
+# algo -> (reference env steps, reference env-steps/s, reference compile s)
+REFERENCE = {"qmix": (5_000_000, 2900, 83), "mappo": (10_000_000, 2400, 60)}
 BUDGET = {"qmix": 5_000_000, "mappo": 10_000_000}
 
 
@@ -55,7 +49,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="runs/time_to_quality")
     args = parser.parse_args(argv)
 
-    paper_ood, ref_steps, ref_rate, ref_compile = PAPER[(args.algo, args.task)]
+    paper_ood = PAPER_CASH_OOD[(args.algo, args.task)]
+    ref_steps, ref_rate, ref_compile = REFERENCE[args.algo]
     target = paper_ood if args.target is None else args.target
     reference_s = ref_steps / ref_rate + ref_compile
     timesteps = int(args.timesteps or BUDGET[args.algo])
@@ -68,15 +63,7 @@ def main(argv=None) -> int:
                     "eval_episodes": args.eval_episodes, "checkpoint_interval": 0, "progress": False,
                     "tensorboard": False, "stop_metric": "eval_ood/success", "stop_at": target},
         }, overrides))
-        start = time.perf_counter()
-        result = engine.train_from_config(config, run_dir=Path(args.out) / f"{args.algo}-{args.task}-{args.arch}-s{seed}",
-                                          overwrite=True)
-        wall = time.perf_counter() - start
-        metrics = result.final_eval["metrics"]
-        row = {"seed": seed, "reached": result.final_eval["reached_stop_at"], "wall_s": wall,
-               "run_s": result.final_eval["wall_s"], "compile_s": result.compile_s,
-               "env_steps": result.final_eval["env_steps"], "ood": metrics["eval_ood/success"]["mean"],
-               "id": metrics["eval_id/success"]["mean"]}
+        row = train_to_target(config, Path(args.out) / f"{args.algo}-{args.task}-{args.arch}-s{seed}")
         rows.append(row)
         print(json.dumps(row), file=sys.stderr, flush=True)
 
