@@ -203,7 +203,7 @@ def measure(case: str, seeds: int, updates: int, chunk: int, rate_only: bool = F
     init_s = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    program = engine._chunk_program(algorithm, chunk).lower(states).compile()
+    program = engine.compile_chunk(algorithm, chunk, states)
     compile_s = time.perf_counter() - t0
     if not rate_only:
         one_state = jax.tree.map(lambda x: x[0], states)

@@ -195,6 +195,24 @@ def _chunk_program(algorithm: Algorithm, length: int) -> Callable:
     return jax.jit(chunk, donate_argnums=0)
 
 
+# XLA's CPU backend runs LLVM at -O2 by default; -O1 compiles a training chunk ~20% faster and gives the same numbers
+# to float tolerance (multiply-adds may contract differently; tests/test_optimisation_equivalence.py). On this
+# project's 2-core CPU, back to back: MAPPO CASH 13.9k ->
+# 14.8k env-steps/s (compile 7.7-8.3 -> 6.5-6.6 s), QMIX CASH 11.3-11.4k either way (7.1-7.5 -> 6.5 s), MAPPO
+# RNN-EXP 7.2k -> 6.9k (5.6-6.1 -> 4.8-5.3 s); issue 16, docs/networks.md "Performance notes".
+CPU_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
+
+
+def compiler_options() -> dict:
+    """The XLA options training programs are compiled with on this backend (:data:`CPU_COMPILER_OPTIONS` on CPU)."""
+    return dict(CPU_COMPILER_OPTIONS) if jax.default_backend() == "cpu" else {}
+
+
+def compile_chunk(algorithm: Algorithm, length: int, states):
+    """The compiled :func:`_chunk_program` for ``states`` (stacked over seeds), with :func:`compiler_options`."""
+    return _chunk_program(algorithm, length).lower(states).compile(compiler_options())
+
+
 def _summary(per_seed: dict[str, np.ndarray]) -> dict:
     out = {}
     for name, values in per_seed.items():
@@ -435,7 +453,7 @@ class _Training:
 
     def _compile_chunk(self, length: int, state, index: int):
         t0 = time.perf_counter()
-        program = _chunk_program(self.algorithm, length).lower(state).compile()
+        program = compile_chunk(self.algorithm, length, state)
         self.compile_s += time.perf_counter() - t0
         self.log(f"compiled a {length}-update chunk for {len(self.groups[index])} seed(s) in "
                  f"{time.perf_counter() - t0:.1f} s")
