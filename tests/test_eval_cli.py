@@ -281,3 +281,35 @@ def test_knn_run_transfers_to_a_larger_team(tmp_path):
     indv = config_lib.build_config("qmix", "firefighting", "indv", overrides=TINY)
     with pytest.raises(ValueError, match="indv"):
         evaluate.check_team_size(indv, 3, 4)
+
+
+@pytest.mark.parametrize("change", ["failure", "battery-drain"])
+def test_render_plays_the_episode_under_a_capability_change(change, tmp_path, monkeypatch):
+    from cashmarl.evaluation import render
+    from cashmarl.tasks.teams import builtin_teams
+
+    recorded = {}
+
+    def keep(env, record, label="", dpi=80):
+        recorded.update(env=env, record=record, label=label)
+        return []
+
+    monkeypatch.setattr(render, "render_episode", keep)
+    monkeypatch.setattr(render, "write_gif", lambda frames, out, fps=10.0: out)
+    out = tmp_path / "changed.gif"
+    assert cli.main(["render", "--policy", "expert", "--task", "mining", "--teams", "train", "--team", "0",
+                     "--capability-change", change, "--out", str(out)]) == 0
+    team = np.asarray(builtin_teams("mining", "train").teams[0])
+    capabilities = np.asarray(recorded["record"].states.capabilities)  # [T+1, N, m], frame 0 = reset
+    np.testing.assert_allclose(capabilities[0], team)
+    if change == "failure":
+        at = recorded["env"].at_step  # the change follows the step that reaches at_step
+        np.testing.assert_allclose(capabilities[at - 1], team)
+        hit = ~np.isclose(capabilities[at], team).all(axis=-1)
+        assert hit.sum() == 1  # one robot
+        np.testing.assert_allclose(capabilities[at][hit], team[hit] * 0.25, rtol=1e-6)
+        np.testing.assert_allclose(capabilities[-1], capabilities[at])  # once
+    else:
+        rate = recorded["env"].change.factor
+        np.testing.assert_allclose(capabilities[5], team * rate ** 5, rtol=1e-5)
+    assert recorded["label"].endswith(change)

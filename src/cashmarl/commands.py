@@ -129,6 +129,9 @@ def _add_render_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-seed", type=int, default=0, help="which training seed's policy (default 0)")
     parser.add_argument("--fps", type=_frames_per_second, default=10.0, help="frames per second (default 10)")
     parser.add_argument("--out", default="rollout.gif", help="output GIF (default rollout.gif)")
+    parser.add_argument("--capability-change", default=None, type=_capability_change, metavar="CHANGE",
+                        help="play the episode under the paper's online change, as `cashmarl eval` does: 'failure' "
+                             "or 'battery-drain' (robots are drawn with their changed capabilities)")
 
 
 def _render_team(env, teamset, team_arg, key):
@@ -188,6 +191,11 @@ def run_render(args) -> int:
                 label = f"{env.name} — expert"
         else:
             act, carry = policy.act, policy.initial_carry()
+        if args.capability_change is not None:
+            from cashmarl.tasks.capability_changes import WithCapabilityChange, paper_change
+
+            env = WithCapabilityChange(env, paper_change(env, args.capability_change.replace("-", "_")))
+            label = f"{label} — {args.capability_change}"
         path = render.render_gif(env, act, carry, team, out, key=key, fps=args.fps, label=label)
         print(f"wrote {path} ({env.max_steps + 1} frames)")
     except errors.USER_ERRORS as error:
