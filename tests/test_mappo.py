@@ -270,7 +270,7 @@ def _reference_collect_across_episodes(algorithm, state):
         key_act, key_env, key_reset = jax.random.split(step_key, 3)
         inputs = jax.vmap(env.policy_inputs)(env_state)
         (actor_carry, critic_carry), actions, extras = act((actor_carry, critic_carry), env_state, inputs,
-                                                           starts, key_act)
+                                                           starts, algorithm._act_randomness(key_act))
         env_keys = jax.random.split(key_env, E)
         if algorithm.fixed_teams:
             fresh = algorithm._reset(key_reset, state.team)

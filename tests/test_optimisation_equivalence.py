@@ -4,6 +4,7 @@ Each optimisation keeps its previous implementation here, as a plain reference, 
 losses) computed both ways must agree within float tolerance, with a fixed seed.
 """
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -14,6 +15,7 @@ from cashmarl.networks import critic as critic_module
 from cashmarl.networks import gru
 from cashmarl.training import config as config_lib
 from cashmarl.training import engine
+from cashmarl.training import rollout
 
 
 def normal(seed, shape):
@@ -260,3 +262,110 @@ def test_a_chunk_compiled_with_the_cpu_options_gives_the_default_compilations_nu
     for a, b in zip(jax.tree.leaves(ours[0]), jax.tree.leaves(default[0])):
         if not jnp.issubdtype(a.dtype, jnp.floating):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # keys, counters, actions taken
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The episode loop before it split every step's keys (and drew the acting noise) for all steps before the loop: one
+# threefry while loop per step and key on CPU. The same keys, so the same actions and transitions, bit for bit.
+
+
+def _drawing_inside(act, act_randomness):
+    def act_with_key(carry, states, inputs, resets, key):
+        return act(carry, states, inputs, resets, act_randomness(key))
+
+    return act_with_key
+
+
+def reference_play(env, act, carry, key, episodes: int, teams=None, *, length=None, keep_inputs=True,
+                   split_step_key=rollout._split_act_env, start=None, auto_reset=False, reset_states=None,
+                   act_randomness=None):
+    if act_randomness is not None:  # the previous acting functions drew their noise inside, from their key
+        act = _drawing_inside(act, act_randomness)
+    if reset_states is not None and not auto_reset:
+        raise ValueError("reset_states needs auto_reset=True (without it no episode is reset during the loop)")
+    if start is not None and teams is not None:
+        raise ValueError("give teams or start, not both: a window that goes on keeps the teams of its states")
+    if start is None:
+        key_reset, key_steps = jax.random.split(key)
+        reset_keys = jax.random.split(key_reset, episodes)
+        if teams is None:
+            _, state = jax.vmap(env.reset)(reset_keys)
+        else:
+            teams = rollout._broadcast_teams(teams, episodes, env.num_agents, env.num_capabilities)
+            _, state = jax.vmap(env.reset_to_team)(reset_keys, teams)
+        first_resets = jnp.ones((episodes,), bool)
+    else:
+        state, first_resets = start
+        key_steps = key
+        chex.assert_shape(first_resets, (episodes,))
+
+    def one_step(loop, step_key):
+        state, carry, resets = loop
+        key_act, key_env, *key_reset = split_step_key(step_key)
+        inputs = jax.vmap(env.policy_inputs)(state)
+        carry, actions, extras = act(carry, state, inputs, resets, key_act)
+        chex.assert_shape(actions, (episodes, env.num_agents))
+        env_keys = jax.random.split(key_env, episodes)
+        if not auto_reset:
+            _, state, rewards, dones, info = jax.vmap(env.step_env)(env_keys, state, actions)
+        elif reset_states is None:
+            _, state, rewards, dones, info = jax.vmap(env.step)(env_keys, state, actions)
+        else:
+            fresh = reset_states(key_reset[0])
+            _, state, rewards, dones, info = jax.vmap(env.step)(env_keys, state, actions, fresh)
+        transition = rollout.Transition(
+            inputs=inputs if keep_inputs else None,
+            resets=resets,
+            actions=actions,
+            rewards=jnp.stack([rewards[agent] for agent in env.agents], axis=-1),
+            team_rewards=sum(rewards[agent] for agent in env.agents),
+            dones=dones["__all__"],
+            info=info,
+            extras=extras,
+        )
+        next_resets = dones["__all__"] if auto_reset else jnp.zeros((episodes,), bool)
+        return (state, carry, next_resets), transition
+
+    steps = env.max_steps if length is None else length
+    (state, carry, _), transitions = jax.lax.scan(
+        one_step, (state, carry, first_resets), jax.random.split(key_steps, steps)
+    )
+    return carry, state, transitions
+
+
+def _collect_with_reference_play(algorithm, state, monkeypatch):
+    from cashmarl.algorithms import mappo as mappo_module
+
+    with monkeypatch.context() as patch:
+        patch.setattr(mappo_module.shared_rollout, "play", reference_play)
+        return jax.jit(algorithm.collect)(state)
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("windows_cross_episodes", [False, True])
+def test_mappo_collection_with_keys_split_before_the_loop_is_the_previous_collection(windows_cross_episodes,
+                                                                                     monkeypatch):
+    overrides = {"algorithm": {"num_envs": 4, "num_minibatches": 2, "windows_cross_episodes": windows_cross_episodes},
+                 "run": {"num_seeds": 1, "progress": False, "tensorboard": False, "total_timesteps": 4000}}
+    algorithm = engine.build_algorithm(config_lib.build_config("mappo", "firefighting", "cash", overrides=overrides))
+    state = algorithm.init(jax.random.PRNGKey(3), 0)
+    ours = jax.jit(algorithm.collect)(state)
+    reference = _collect_with_reference_play(algorithm, state, monkeypatch)
+    for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(reference)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert len(np.unique(np.asarray(ours[1].actions))) > 1  # sampled, not constant
+
+
+@pytest.mark.timeout(300)
+def test_greedy_evaluation_with_keys_split_before_the_loop_is_the_previous_evaluation(monkeypatch):
+    from cashmarl.training import rollout as rollout_module
+
+    algorithm = _mappo("cash")
+    state = algorithm.init(jax.random.PRNGKey(4), 0)
+    evaluate = lambda: jax.jit(algorithm.evaluate, static_argnums=2)(state, jax.random.PRNGKey(5), 4)  # noqa: E731
+    ours = evaluate()
+    monkeypatch.setattr(rollout_module, "play", reference_play)
+    reference = evaluate()
+    assert ours.keys() == reference.keys()
+    for name in ours:
+        np.testing.assert_array_equal(np.asarray(ours[name]), np.asarray(reference[name]))

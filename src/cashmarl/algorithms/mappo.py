@@ -121,6 +121,18 @@ def categorical_sample(key: jax.Array, logits: jnp.ndarray) -> jnp.ndarray:
     return jax.random.categorical(key, logits, axis=-1)
 
 
+def categorical_noise(key: jax.Array, shape: tuple[int, ...]) -> jnp.ndarray:
+    """The Gumbel noise ``[..., A]`` that :func:`categorical_sample` draws from ``key`` for logits of ``shape``."""
+    return jax.random.gumbel(key, shape, jnp.float32)
+
+
+def categorical_sample_from_noise(noise: jnp.ndarray, logits: jnp.ndarray) -> jnp.ndarray:
+    """:func:`categorical_sample` with its noise drawn beforehand (:func:`categorical_noise`): the same action as
+    ``categorical_sample(key, logits)`` for ``noise = categorical_noise(key, logits.shape)`` (Gumbel-max, as
+    ``jax.random.categorical``)."""
+    return jnp.argmax(noise + logits, axis=-1)
+
+
 def categorical_mode(logits: jnp.ndarray) -> jnp.ndarray:
     """The greedy action (the reference tests with ``pi.mode()``)."""
     return jnp.argmax(logits, axis=-1)
@@ -421,19 +433,24 @@ class MAPPO:
 
     def _act(self, state: MAPPOState):
         """The acting function of :func:`cashmarl.training.rollout.play`: sample from the actor, value the world
-        state with the critic; carry = (actor carry, critic carry)."""
+        state with the critic; carry = (actor carry, critic carry). Its randomness is :meth:`_act_randomness`'s
+        draw (the rollout draws every step's noise before the loop)."""
 
-        def act(carry, env_states, inputs, resets, key):
+        def act(carry, env_states, inputs, resets, noise):
             del env_states
             actor_carry, critic_carry = carry
             world = self.world_state(inputs)
             actor_carry, logits = self.actor.step(state.actor_params, actor_carry, inputs, resets)
             critic_carry, values = self.critic.step(state.critic_params, critic_carry, world, resets)
-            actions = categorical_sample(key, logits).astype(jnp.int32)
+            actions = categorical_sample_from_noise(noise, logits).astype(jnp.int32)
             extras = {"world_state": world, "log_probs": categorical_log_prob(logits, actions), "values": values}
             return (actor_carry, critic_carry), actions, extras
 
         return act
+
+    def _act_randomness(self, key: jax.Array) -> jnp.ndarray:
+        """One step's sampling noise ``[E, N, A]`` for :meth:`_act` (what ``categorical_sample(key, logits)`` draws)."""
+        return categorical_noise(key, (self.algo.num_envs, self.num_agents, self.env.num_actions))
 
     def collect(self, state: MAPPOState) -> tuple[MAPPOState, Transition, jax.Array]:
         """Plays ``rollout_length`` steps in ``num_envs`` envs with sampled actions.
@@ -453,7 +470,8 @@ class MAPPO:
 
         def one_episode(carry, episode_key):
             carry, env_state, played = shared_rollout.play(
-                env, act, carry, episode_key, E, teams=self.team(state), split_step_key=_split_mappo_step_key)
+                env, act, carry, episode_key, E, teams=self.team(state), split_step_key=_split_mappo_step_key,
+                act_randomness=self._act_randomness)
             _, team_return = _team_returns(jnp.zeros((E,), jnp.float32), played.rewards, played.dones)
             transitions = Transition(inputs=played.inputs, world_state=played.extras["world_state"],
                                      resets=played.resets, actions=played.actions,
@@ -489,7 +507,8 @@ class MAPPO:
         (actor_carry, critic_carry), env_state, played = shared_rollout.play(
             env, self._act(state), (state.actor_carry, state.critic_carry), rollout_key, E,
             length=self.algo.rollout_length, split_step_key=_split_mappo_step_key,
-            start=(state.env_state, state.episode_start), auto_reset=True, reset_states=reset_states)
+            start=(state.env_state, state.episode_start), auto_reset=True, reset_states=reset_states,
+            act_randomness=self._act_randomness)
         episode_return, team_return = _team_returns(state.episode_return, played.rewards, played.dones)
         transitions = Transition(inputs=played.inputs, world_state=played.extras["world_state"],
                                  resets=played.resets, actions=played.actions, log_probs=played.extras["log_probs"],

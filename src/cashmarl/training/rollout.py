@@ -106,7 +106,7 @@ def _split_act_env(step_key):
 
 def play(env, act, carry, key, episodes: int, teams=None, *, length: int | None = None, keep_inputs: bool = True,
          split_step_key: Callable = _split_act_env, start=None, auto_reset: bool = False,
-         reset_states: Callable | None = None):
+         reset_states: Callable | None = None, act_randomness: Callable | None = None):
     """The one episode loop of cashmarl: ``episodes`` whole episodes in parallel, ``length`` steps each.
 
     Evaluation, QMIX's episodes, MAPPO's windows (whole episodes, or windows that cross episodes) and DAgger's
@@ -136,6 +136,13 @@ def play(env, act, carry, key, episodes: int, teams=None, *, length: int | None 
         marks in ``resets``) instead of ``env.step_env``; for windows that cross episode boundaries.
       reset_states: with ``auto_reset``, ``reset_key -> env states [E, ...]`` that ended episodes restart from
         (e.g. a seed's fixed team); None = ``env.step``'s own reset.
+      act_randomness: ``act key -> draw`` (e.g. the Gumbel noise of a categorical sample): the acting function's
+        random numbers, drawn for every step at once before the loop; ``act`` then receives each step's draw in
+        place of its key. The same numbers as drawing them inside ``act`` from the same key.
+
+    Every step's keys (``split_step_key``, the per-env step keys) are also split for all steps at once before the
+    loop: the same keys as splitting them step by step (a batched threefry computes each key as the one-key call
+    does), without a PRNG loop per step (on CPU each threefry call is a small while loop; issue 16).
 
     Returns:
       ``(final carry, final env states [E, ...], Transition [T, E, ...])``.
@@ -158,13 +165,12 @@ def play(env, act, carry, key, episodes: int, teams=None, *, length: int | None 
         key_steps = key
         chex.assert_shape(first_resets, (episodes,))
 
-    def one_step(loop, step_key):
+    def one_step(loop, step_keys):
         state, carry, resets = loop
-        key_act, key_env, *key_reset = split_step_key(step_key)
+        act_key, env_keys, key_reset = step_keys
         inputs = jax.vmap(env.policy_inputs)(state)
-        carry, actions, extras = act(carry, state, inputs, resets, key_act)
+        carry, actions, extras = act(carry, state, inputs, resets, act_key)
         chex.assert_shape(actions, (episodes, env.num_agents))
-        env_keys = jax.random.split(key_env, episodes)
         if not auto_reset:
             _, state, rewards, dones, info = jax.vmap(env.step_env)(env_keys, state, actions)
         elif reset_states is None:
@@ -186,8 +192,11 @@ def play(env, act, carry, key, episodes: int, teams=None, *, length: int | None 
         return (state, carry, next_resets), transition
 
     steps = env.max_steps if length is None else length
+    key_act, key_env, *key_reset = jax.vmap(split_step_key)(jax.random.split(key_steps, steps))  # [T] each
+    env_keys = jax.vmap(lambda k: jax.random.split(k, episodes))(key_env)  # [T, E]
+    act_keys = key_act if act_randomness is None else jax.vmap(act_randomness)(key_act)
     (state, carry, _), transitions = jax.lax.scan(
-        one_step, (state, carry, first_resets), jax.random.split(key_steps, steps)
+        one_step, (state, carry, first_resets), (act_keys, env_keys, key_reset)
     )
     return carry, state, transitions
 
