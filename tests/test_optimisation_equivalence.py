@@ -369,3 +369,24 @@ def test_greedy_evaluation_with_keys_split_before_the_loop_is_the_previous_evalu
     assert ours.keys() == reference.keys()
     for name in ours:
         np.testing.assert_array_equal(np.asarray(ours[name]), np.asarray(reference[name]))
+
+
+@pytest.mark.timeout(300)
+def test_qmix_update_with_exploration_drawn_before_the_loop_is_the_previous_update(monkeypatch):
+    overrides = {"algorithm": {"num_envs": 4, "buffer_size": 16, "batch_size": 4, "epsilon_anneal_transitions": 400},
+                 "network": {"hidden_dim": 16, "hyper_hidden_dim": 8},
+                 "run": {"num_seeds": 1, "progress": False, "tensorboard": False, "total_timesteps": 4000}}
+    algorithm = engine.build_algorithm(config_lib.build_config("qmix", "firefighting", "cash", overrides=overrides))
+    state = algorithm.init(jax.random.PRNGKey(6), 0)
+    ours = jax.jit(algorithm.update)(state)
+    exploring = algorithm._exploring_policy
+
+    def previous_policy(epsilon):  # the acting function drew its exploration from its key, inside the loop
+        policy = exploring(epsilon)
+        return rollout.Policy(init_carry=policy.init_carry, act=_drawing_inside(policy.act, policy.randomness))
+
+    monkeypatch.setattr(algorithm, "_exploring_policy", previous_policy)
+    monkeypatch.setattr(rollout, "play", reference_play)
+    reference = jax.jit(algorithm.update)(state)
+    for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(reference)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -215,17 +215,23 @@ class QMIX:
 
     # ------------------------------------------------------------------------------------------------ acting
     def _exploring_policy(self, epsilon) -> rollout.Policy:
+        """Epsilon-greedy acting in ``num_envs`` episodes; its random numbers (``randomness``) are drawn for every
+        step before the episode loop (the same numbers as drawing them in ``act``)."""
         network, num_actions = self.agent_network, self.train_env.num_actions
+        shape = (self.algo.num_envs, self.num_agents)
 
-        def act(params, carry, inputs, resets, key):
-            carry, q_values = network.step(params, carry, inputs, resets)
+        def randomness(key):
             key_explore, key_random = jax.random.split(key)
+            return jax.random.uniform(key_explore, shape), jax.random.randint(key_random, shape, 0, num_actions)
+
+        def act(params, carry, inputs, resets, draws):
+            carry, q_values = network.step(params, carry, inputs, resets)
+            uniform, random_actions = draws
             greedy = jnp.argmax(q_values, axis=-1)
-            random_actions = jax.random.randint(key_random, greedy.shape, 0, num_actions)
-            explore = jax.random.uniform(key_explore, greedy.shape) < epsilon
+            explore = uniform < epsilon
             return carry, jnp.where(explore, random_actions, greedy).astype(jnp.int32)
 
-        return rollout.Policy(init_carry=network.initial_carry, act=act)
+        return rollout.Policy(init_carry=network.initial_carry, act=act, randomness=randomness)
 
     def policy(self):
         """``(params_of, greedy policy)``."""

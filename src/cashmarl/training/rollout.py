@@ -28,10 +28,13 @@ from cashmarl.tasks.base import PolicyInputs
 
 
 class Policy(NamedTuple):
-    """How to act: a recurrent policy as two pure functions (see the module docstring)."""
+    """How to act: a recurrent policy as two pure functions (see the module docstring), and optionally its
+    randomness: ``randomness(key) -> draw`` for one step, which :func:`rollout_episodes` draws for every step before
+    the loop (:func:`play`'s ``act_randomness``); ``act`` then receives the draw in place of its key."""
 
     init_carry: Callable[[tuple[int, ...]], Any]
     act: Callable[[Any, Any, PolicyInputs, jax.Array, jax.Array], tuple[Any, jax.Array]]
+    randomness: Callable[[jax.Array], Any] | None = None
 
 
 def greedy_policy(network) -> Policy:
@@ -226,7 +229,7 @@ def rollout_episodes(
         return carry, actions, None
 
     _, _, played = play(env, act, policy.init_carry((episodes,)), key, episodes, teams=teams,
-                        keep_inputs=keep_inputs)
+                        keep_inputs=keep_inputs, act_randomness=policy.randomness)
     final_info = jax.tree.map(lambda x: x[-1], played.info)
     return Episodes(inputs=played.inputs, actions=played.actions, team_rewards=played.team_rewards,
                     dones=played.dones, final_info=final_info)
