@@ -1,9 +1,12 @@
 """Multi-step Robotarium rollouts against golden trajectories recorded before the throughput work of issue 14.
 
-``tests/data/robotarium_golden.npz`` holds, per variant, ``jit(vmap)`` rollouts with auto-reset and random actions
-(observations, rewards, dones, info and every state field after each step), recorded with the implementation
-before the tick-loop / barrier optimisations (commit 948143f); the actions mix the experts with random choices. Those changes are meant to compute the same thing,
-so the rollouts must agree to float tolerance; discrete fields (dones, flags, counters) exactly.
+``tests/data/robotarium_golden.npz`` holds, per variant, a ``jit(vmap)`` rollout with auto-reset (each robot
+follows the task's expert or acts at random): every step's inputs (state, keys, actions) and outputs
+(observations, rewards, dones, info, next state), recorded with the implementation before the tick-loop / barrier
+optimisations (commit 948143f). Those changes are meant to compute the same thing, so every step must agree to
+float tolerance; discrete fields (dones, flags, counters) exactly. Each step is replayed from its recorded input
+state, not as a free-running rollout: XLA contracts multiply-adds into FMAs differently once the code is arranged
+differently, and a 1-ulp difference grows along a long trajectory.
 
 Regenerate (only when a change of numerics is intended and documented)::
 
@@ -25,6 +28,10 @@ from cashmarl.tasks.robotarium import experts
 GOLDEN = pathlib.Path(__file__).parent / "data" / "robotarium_golden.npz"
 NUM_ENVS = 4
 EXPERT_SHARE = 0.8
+# Float tolerance (m, rad, reward units). The recording code itself, replayed in one batch of T x B envs instead of
+# B, differs by up to 2.6e-5 (12 robots, barrier: the solver stops at a relative tolerance of 1e-6 and XLA's FMA
+# contraction depends on the batch shape).
+ATOL = 1e-4
 VARIANTS = {
     "pcp": ("predator_capture_prey", {}, 100),
     "pcp_no_barrier": ("predator_capture_prey", {"barrier": None}, 100),
@@ -37,7 +44,8 @@ VARIANTS = {
 def rollout(name: str, options: dict, num_steps: int, seed: int = 0) -> dict[str, np.ndarray]:
     """``{field: [T, B, ...]}`` of a rollout of ``NUM_ENVS`` envs with auto-reset: each robot follows the task's
     expert with probability ``EXPERT_SHARE``, else a uniformly random action (so prey are sensed and captured,
-    material delivered, and robots still collide)."""
+    material delivered, and robots still collide). Holds each step's inputs (``in.*`` state, ``keys``,
+    ``actions``) and outputs (``obs``, ``rewards``, ``dones``, ``info.*``, ``state.*``)."""
     env = cashmarl.make(name, **options)
     expert = {"predator_capture_prey": experts.predator_capture_prey_expert,
               "material_transport": experts.material_transport_expert}[name]()
@@ -52,22 +60,42 @@ def rollout(name: str, options: dict, num_steps: int, seed: int = 0) -> dict[str
             chosen = jax.vmap(expert)(jax.random.split(key_act, NUM_ENVS), states)
             chosen = jnp.stack([chosen[a] for a in env.agents], axis=1)
             follow = jax.random.uniform(key_mix, (NUM_ENVS, env.num_agents)) < EXPERT_SHARE
-            choices = jnp.where(follow, chosen, random)
-            actions = {a: choices[:, i] for i, a in enumerate(env.agents)}
-            obs, states, rewards, dones, info = jax.vmap(env.step)(
-                jax.random.split(key_step, NUM_ENVS), states, actions)
-            record = {
-                "obs": jnp.stack([obs[a] for a in env.agents], axis=1),
-                "rewards": jnp.stack([rewards[a] for a in env.agents], axis=1),
-                "dones": dones["__all__"],
-                **{f"info.{k}": v for k, v in info.items()},
-                **{f"state.{k}": v for k, v in vars(states).items()},
-            }
-            return states, record
+            actions = jnp.where(follow, chosen, random)
+            keys = jax.random.split(key_step, NUM_ENVS)
+            record = {"keys": jax.random.key_data(keys) if jnp.issubdtype(keys.dtype, jax.dtypes.prng_key) else keys,
+                      "actions": actions, **{f"in.{k}": v for k, v in vars(states).items()}}
+            next_states, outputs = step(env, keys, states, actions)
+            return next_states, {**record, **outputs}
 
         return jax.lax.scan(one_step, states, jax.random.split(key_run, num_steps))[1]
 
     return {k: np.asarray(v) for k, v in jax.jit(run)(jax.random.PRNGKey(seed)).items()}
+
+
+def step(env, keys, states, actions):
+    """One batched ``env.step``: ``(next_states, {obs, rewards, dones, info.*, state.*})``."""
+    obs, states, rewards, dones, info = jax.vmap(env.step)(
+        keys, states, {a: actions[:, i] for i, a in enumerate(env.agents)})
+    return states, {
+        "obs": jnp.stack([obs[a] for a in env.agents], axis=1),
+        "rewards": jnp.stack([rewards[a] for a in env.agents], axis=1),
+        "dones": dones["__all__"],
+        **{f"info.{k}": v for k, v in info.items()},
+        **{f"state.{k}": v for k, v in vars(states).items()},
+    }
+
+
+def replay(name: str, options: dict, recorded: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Every recorded step again, each from its recorded input state, keys and actions (all steps in one batch):
+    the per-step outputs, free of the divergence that float rounding builds up along a free-running rollout."""
+    env = cashmarl.make(name, **options)
+    steps, envs = recorded["actions"].shape[:2]
+    flat = {k: v.reshape(steps * envs, *v.shape[2:]) for k, v in recorded.items()}
+    states = env.reset(jax.random.PRNGKey(0))[1].replace(
+        **{k[3:]: jnp.asarray(v) for k, v in flat.items() if k.startswith("in.")})
+    _, outputs = jax.jit(lambda k, s, a: step(env, k, s, a))(jnp.asarray(flat["keys"]), states,
+                                                            jnp.asarray(flat["actions"]))
+    return {k: np.asarray(v).reshape(steps, envs, *v.shape[1:]) for k, v in outputs.items()}
 
 
 @pytest.fixture(scope="module")
@@ -77,16 +105,18 @@ def golden():
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
-def test_rollout_matches_golden(golden, variant):
-    name, options, num_steps = VARIANTS[variant]
-    ours = rollout(name, options, num_steps)
-    expected = {k.split("/", 1)[1]: v for k, v in golden.items() if k.startswith(variant + "/")}
+def test_every_step_matches_golden(golden, variant):
+    """Each recorded step, replayed from its recorded inputs, gives the recorded outputs to float tolerance."""
+    name, options, _ = VARIANTS[variant]
+    recorded = {k.split("/", 1)[1]: v for k, v in golden.items() if k.startswith(variant + "/")}
+    ours = replay(name, options, recorded)
+    expected = {k: v for k, v in recorded.items() if k not in ("keys", "actions") and not k.startswith("in.")}
     assert set(ours) == set(expected)
     for field, want in expected.items():
         got = ours[field]
         assert got.shape == want.shape and got.dtype == want.dtype, field
         if np.issubdtype(want.dtype, np.floating):
-            np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5, err_msg=f"{variant} {field}")
+            np.testing.assert_allclose(got, want, rtol=1e-5, atol=ATOL, err_msg=f"{variant} {field}")
         else:
             np.testing.assert_array_equal(got, want, err_msg=f"{variant} {field}")
 
