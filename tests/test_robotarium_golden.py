@@ -115,6 +115,10 @@ def test_every_step_matches_golden(golden, variant):
     for field, want in expected.items():
         got = ours[field]
         assert got.shape == want.shape and got.dtype == want.dtype, field
+        if field == "state.poses":  # headings as angles: (-pi, pi] may hold +pi where the recording held -pi
+            heading_error = np.angle(np.exp(1j * (got[..., 2].astype(np.float64) - want[..., 2])))
+            np.testing.assert_allclose(heading_error, 0.0, atol=ATOL, err_msg=f"{variant} heading")
+            got, want = got[..., :2], want[..., :2]
         if np.issubdtype(want.dtype, np.floating):
             np.testing.assert_allclose(got, want, rtol=1e-5, atol=ATOL, err_msg=f"{variant} {field}")
         else:

@@ -93,23 +93,35 @@ def project_onto_pair_halfspaces(u_hat, normals, bounds, max_sweeps: int, tolera
     inverse = jnp.where(squared > 0, 1.0 / jnp.where(squared > 0, squared, 1.0), 0.0)
     scale = jnp.max(jnp.abs(padded_normals), axis=-1)
 
-    def one_round(carry, round_data):
-        u, moved = carry
-        multipliers, rows, n, b, inv, n_max = round_data
-        # Dense incidence products instead of gathers/scatters: XLA:CPU scatters are slow under vmap.
-        difference = rows @ u  # [P, 2]: u_j - u_i per slot
+    # Each round's slots as static robot indices: the reads u_j - u_i and the writes u_i += delta n, u_j -= delta n
+    # become slices of u (no matmul against the incidence, no gather/scatter: both are slow under vmap on XLA:CPU).
+    # The same numbers as the incidence products (a +-1 / 0 row times u is exact), so the same iterates.
+    slot_i = np.where(real, triu_i[np.minimum(schedule, len(triu_i) - 1)], -1)  # [R, P], -1 = padding slot
+    slot_j = np.where(real, triu_j[np.minimum(schedule, len(triu_j) - 1)], -1)
+
+    def rows_of(u, robots):
+        """``[P, 2]`` u of the given robots (zeros for the padding slot)."""
+        return jnp.stack([u[k] if k >= 0 else jnp.zeros_like(u[0]) for k in robots])
+
+    def one_round(r, u, multipliers, moved):
+        n, b, inv, n_max = padded_normals[r], padded_bounds[r], inverse[r], scale[r]
+        difference = rows_of(u, slot_j[r]) - rows_of(u, slot_i[r])  # [P, 2]: u_j - u_i per slot
         slack = jnp.sum(n * difference, axis=-1) - b
         # Exact line search on each dual coordinate, kept at multiplier >= 0.
-        delta = jnp.maximum(-multipliers, slack * inv)
-        u = u - rows.T @ (delta[:, None] * n)  # u_i += delta n, u_j -= delta n
-        return (u, jnp.maximum(moved, jnp.max(jnp.abs(delta) * n_max))), multipliers + delta
+        delta = jnp.maximum(-multipliers[r], slack * inv)
+        step = delta[:, None] * n  # [P, 2]
+        rows = [u[k] for k in range(num_agents)]
+        for slot, (i, j) in enumerate(zip(slot_i[r], slot_j[r])):
+            if i >= 0:  # u_i += delta n, u_j -= delta n (a robot is in at most one slot of a round)
+                rows[i], rows[j] = rows[i] + step[slot], rows[j] - step[slot]
+        u = jnp.stack(rows)
+        return u, multipliers.at[r].add(delta), jnp.maximum(moved, jnp.max(jnp.abs(delta) * n_max))
 
     def sweep(state):
         u, multipliers, _, sweeps = state
-        (u, moved), multipliers = jax.lax.scan(
-            one_round, (u, jnp.zeros((), u.dtype)),
-            (multipliers, incidence, padded_normals, padded_bounds, inverse, scale),
-        )
+        moved = jnp.zeros((), u.dtype)
+        for r in range(schedule.shape[0]):
+            u, multipliers, moved = one_round(r, u, multipliers, moved)
         return u, multipliers, moved, sweeps + 1
 
     def not_done(state):

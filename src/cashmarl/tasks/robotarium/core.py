@@ -51,12 +51,26 @@ def clip_unicycle_velocities(dxu: jax.Array) -> jax.Array:
     )
 
 
+def wrap_angle(theta: jax.Array) -> jax.Array:
+    """``theta`` wrapped to ``(-pi, pi]`` (float32 ``pi``): unchanged when already inside, else shifted by a multiple
+    of ``2 pi``.
+
+    The simulator wraps with ``arctan2(sin(theta), cos(theta))``; that is the same angle, and in float32 it is about
+    10x dearer on XLA:CPU (arctan2 is not vectorised) and rounds an angle that is already inside by up to ~1 ulp.
+    The two differ in representation only at ``+-pi``: there ``arctan2`` flips the sign, this keeps ``pi``.
+    """
+    pi = jnp.asarray(np.pi, theta.dtype)
+    wrapped = theta - 2 * pi * jnp.round(theta / (2 * pi))
+    # the rounding of the shift can land one ulp outside; one more shift puts it back
+    return jnp.where(wrapped > pi, wrapped - 2 * pi, jnp.where(wrapped <= -pi, wrapped + 2 * pi, wrapped))
+
+
 def unicycle_step(poses: jax.Array, dxu: jax.Array, time_step: float = TIME_STEP) -> jax.Array:
-    """One explicit-Euler tick of the unicycle model (all terms with the old heading); heading wrapped to (-pi, pi]."""
+    """One explicit-Euler tick of the unicycle model (all terms with the old heading); heading wrapped to (-pi, pi]
+    (:func:`wrap_angle`)."""
     x, y, theta = poses[:, 0], poses[:, 1], poses[:, 2]
     v, omega = dxu[:, 0], dxu[:, 1]
-    new_theta = theta + time_step * omega
-    new_theta = jnp.arctan2(jnp.sin(new_theta), jnp.cos(new_theta))
+    new_theta = wrap_angle(theta + time_step * omega)
     return jnp.stack([x + time_step * jnp.cos(theta) * v, y + time_step * jnp.sin(theta) * v, new_theta], axis=-1)
 
 
@@ -99,6 +113,18 @@ def safe_unicycle_command(poses: jax.Array, goals: jax.Array, barrier: _barrier.
     if barrier is not None:
         dxi, multipliers = barrier.solve(dxi, xi, multipliers)
     return clip_unicycle_velocities(si_to_uni_dynamics(dxi, poses)), multipliers
+
+
+def _safe_unicycle_command(x, y, cos, sin, goals, barrier, multipliers):
+    """:func:`safe_unicycle_command` on poses given as rows ``x, y`` and ``cos / sin(theta)`` (same arithmetic)."""
+    xi = jnp.stack([x + PROJECTION_DISTANCE * cos, y + PROJECTION_DISTANCE * sin], axis=-1)
+    dxi = si_position_controller(xi, goals)
+    if barrier is not None:
+        dxi, multipliers = barrier.solve(dxi, xi, multipliers)
+    v = cos * dxi[:, 0] + sin * dxi[:, 1]
+    omega = (-sin * dxi[:, 0] + cos * dxi[:, 1]) / PROJECTION_DISTANCE
+    dxu = jnp.stack([v, jnp.clip(omega, -SI_ANGULAR_VELOCITY_LIMIT, SI_ANGULAR_VELOCITY_LIMIT)], axis=-1)
+    return clip_unicycle_velocities(dxu), multipliers
 
 
 # ------------------------------------------------------------------------------------------------ violations
@@ -183,38 +209,72 @@ class WaypointTracking:
 
         ``boundary`` / ``collision`` flag the robots involved in the first violating tick (all false if none).
         Violations are tested on the poses *after* each tick.
+
+        The arithmetic of :func:`unicycle_step`, :func:`boundary_violations`, :func:`collision_pairs` and
+        :func:`safe_unicycle_command`, arranged for speed (docs/robotarium.md, "Throughput"):
+
+        - the pose is carried as rows ``x, y, theta, cos(theta), sin(theta)``: one cos/sin pair per tick, shared
+          by the motion, the collision test and the controller;
+        - the sequential loop only moves the robots; the violation tests of a block's ticks run afterwards on the
+          whole block's path at once. With ``stop_on_violation`` the robots end the block where its first
+          violating tick left them and do not move again, exactly as if they had stopped there;
+        - the blocks of ``control_period`` ticks are static (a scan over the full blocks, then the shorter last
+          one), so no tick is masked out.
         """
-        num_blocks = -(-self.update_frequency // self.control_period)
         num_agents = poses.shape[0]
+        period = self.control_period
+        full_blocks, last_ticks = divmod(self.update_frequency, period)
+        off_diagonal = ~np.eye(num_agents, dtype=bool)
 
-        def block(carry, block_index):
-            carry, multipliers = carry
+        def move(dxu, rows):
+            """One :func:`unicycle_step` of ``rows [5, N]``, with the carried cos / sin of the heading."""
+            x, y, theta, cos, sin = (rows[:, k] for k in range(5))
+            v, omega = dxu[:, 0], dxu[:, 1]
+            new_theta = theta + TIME_STEP * omega
+            new_theta = wrap_angle(new_theta)
+            return jnp.stack([x + TIME_STEP * cos * v, y + TIME_STEP * sin * v, new_theta,
+                              jnp.cos(new_theta), jnp.sin(new_theta)], axis=-1)
+
+        def violations(path):
+            """:func:`boundary_violations` and ``any(collision_pairs, -1)`` of every tick: ``[T, N]`` each."""
+            x, y, _, cos, sin = (path[..., k] for k in range(5))  # [T, N] each
+            boundary = (x < ARENA[0]) | (x > ARENA[1]) | (y < ARENA[2]) | (y > ARENA[3])
+            point_x, point_y = x + COLLISION_OFFSET * cos, y + COLLISION_OFFSET * sin
+            dx, dy = point_x[:, :, None] - point_x[:, None, :], point_y[:, :, None] - point_y[:, None, :]
+            close = (jnp.sqrt(dx * dx + dy * dy) <= COLLISION_DIAMETER) & off_diagonal
+            return boundary, jnp.any(close, axis=-1)
+
+        def block(carry, ticks):
+            rows, seen, boundary, collision, multipliers = carry
+            x, y, _, cos, sin = (rows[:, k] for k in range(5))
             # warm start: the previous refresh's barrier duals (the active pairs change slowly)
-            dxu, multipliers = safe_unicycle_command(carry[0], goals, self.barrier, multipliers)
-
-            def tick(carry, tick_index):
-                poses, stopped, seen, boundary, collision = carry
-                active = (block_index * self.control_period + tick_index < self.update_frequency) & ~stopped
-                moved = unicycle_step(poses, dxu)
-                new_boundary = boundary_violations(moved)
-                new_collision = jnp.any(collision_pairs(moved), axis=-1)
-                violated = jnp.any(new_boundary) | jnp.any(new_collision)
-                poses = jnp.where(active, moved, poses)
-                first = active & violated & ~seen
-                boundary = jnp.where(first, new_boundary, boundary)
-                collision = jnp.where(first, new_collision, collision)
-                seen = seen | first
-                if self.stop_on_violation:
-                    stopped = stopped | first
-                return (poses, stopped, seen, boundary, collision), None
-
-            carry, _ = jax.lax.scan(tick, carry, jnp.arange(self.control_period))
-            return (carry, multipliers), None
+            dxu, multipliers = _safe_unicycle_command(x, y, cos, sin, goals, self.barrier, multipliers)
+            end, path = jax.lax.scan(lambda r, _: (move(dxu, r),) * 2, rows, length=ticks)  # path [T, 5, N]
+            tick_boundary, tick_collision = violations(path)
+            tick_violated = jnp.any(tick_boundary | tick_collision, axis=-1)  # [T]
+            found = jnp.any(tick_violated)
+            # one-hot of the first violating tick (selects without a batched gather; exact: one non-zero term)
+            first = tick_violated & (jnp.cumsum(tick_violated.astype(jnp.int32)) == 1)
+            new = ~seen & found
+            boundary = jnp.where(new, jnp.any(first[:, None] & tick_boundary, axis=0), boundary)
+            collision = jnp.where(new, jnp.any(first[:, None] & tick_collision, axis=0), collision)
+            if self.stop_on_violation:
+                stop_rows = jnp.sum(jnp.where(first[:, None, None], path, 0.0), axis=0)
+                rows = jnp.where(seen, rows, jnp.where(found, stop_rows, end))
+            else:
+                rows = end
+            return rows, seen | found, boundary, collision, multipliers
 
         no_flags = jnp.zeros((num_agents,), bool)
-        start = (poses, jnp.array(False), jnp.array(False), no_flags, no_flags)
+        x, y, theta = poses[:, 0], poses[:, 1], poses[:, 2]
         multipliers = None
         if self.barrier is not None and num_agents >= 2:
             multipliers = jnp.zeros(_barrier.round_robin_schedule(num_agents).shape, poses.dtype)
-        ((poses, _, _, boundary, collision), _), _ = jax.lax.scan(block, (start, multipliers), jnp.arange(num_blocks))
-        return poses, boundary, collision
+        carry = (jnp.stack([x, y, theta, jnp.cos(theta), jnp.sin(theta)], axis=-1), jnp.array(False), no_flags, no_flags,
+                 multipliers)
+        if full_blocks:
+            carry, _ = jax.lax.scan(lambda c, _: (block(c, period), None), carry, length=full_blocks)
+        if last_ticks:
+            carry = block(carry, last_ticks)
+        rows, _, boundary, collision, _ = carry
+        return rows[:, :3], boundary, collision
