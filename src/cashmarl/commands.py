@@ -192,9 +192,9 @@ def run_render(args) -> int:
         else:
             act, carry = policy.act, policy.initial_carry()
         if args.capability_change is not None:
-            from cashmarl.tasks.capability_changes import WithCapabilityChange, paper_change
+            from cashmarl.evaluation.evaluate import with_capability_change
 
-            env = WithCapabilityChange(env, paper_change(env, args.capability_change.replace("-", "_")))
+            env, _ = with_capability_change(env, args.capability_change)
             label = f"{label} — {args.capability_change}"
         path = render.render_gif(env, act, carry, team, out, key=key, fps=args.fps, label=label)
         print(f"wrote {path} ({env.max_steps + 1} frames)")

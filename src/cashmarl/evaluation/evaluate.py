@@ -262,11 +262,20 @@ def _eval_env(config: config_lib.TrainConfig, teamset, capability_change=None):
 
     Returns ``(env, change)``, ``change`` the resolved ``CapabilityChange`` or None.
     """
-    from cashmarl.tasks.capability_changes import WithCapabilityChange, paper_change
     from cashmarl.tasks.registry import make
 
     options = {} if config.task.neighbours is None else {"neighbours": config.task.neighbours}
-    env = make(config.task.name, teams=teamset, **options)
+    return with_capability_change(make(config.task.name, teams=teamset, **options), capability_change)
+
+
+def with_capability_change(env, capability_change=None):
+    """``(env wrapped in the change, the resolved CapabilityChange)``, or ``(env, None)`` without one.
+
+    ``capability_change``: None, a kind (``"failure"``, ``"battery-drain"`` / ``"battery_drain"``: the task's paper
+    change) or a ``CapabilityChange``; anything else raises a one-line ValueError naming the allowed values.
+    """
+    from cashmarl.tasks.capability_changes import WithCapabilityChange, paper_change
+
     change = _change_key(capability_change)
     if change is None:
         return env, None
