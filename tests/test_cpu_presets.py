@@ -26,10 +26,16 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         assert (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim) == (32, 16)  # the paper's widths
     if algo == "qmix":
         assert cpu.algorithm == paper.algorithm  # only the budget differs
+    if algo == "dagger":  # Mining's own widths and gradient steps (docs/learning.md, rows D1-D6)
+        rnn = build_config(algo, task, "rnn-exp", preset_name="cpu").network.hidden_dim
+        widths = (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim, rnn, cpu.algorithm.updates_per_iteration)
+        assert widths == ((128, 64, 256, 50) if task == "mining" else (32, 16, 64, 100))
+        assert paper.network.hidden_dim == 2048 and paper.algorithm.updates_per_iteration == 100
 
 
 def test_quickstart_is_the_mappo_cpu_preset_on_mining():
-    from cashmarl.cli import quickstart_config, source_revision
+    from cashmarl.cli import quickstart_config
+    from cashmarl.io import source_revision
 
     config = quickstart_config(progress=False)
     cpu = build_config("mappo", "mining", "cash", preset_name="cpu")
@@ -41,6 +47,19 @@ def test_quickstart_is_the_mappo_cpu_preset_on_mining():
     assert config.run.select_metric == "eval_id/success,eval_val/success"
     assert quickstart_config(timesteps=5000, progress=False).run.total_timesteps == 5000
     assert source_revision()  # a commit hash or 'unknown (...)', printed with the results
+
+
+def test_dagger_quickstart_counts_its_budget_in_iterations():
+    from cashmarl.cli import quickstart_config
+
+    config = quickstart_config(progress=False, algo="dagger")
+    cpu = build_config("dagger", "mining", "cash", preset_name="cpu")
+    assert config.algorithm == cpu.algorithm and config.network == cpu.network
+    assert config.run.eval_interval == 10_000  # after every iteration: the selection sees each policy
+    short = quickstart_config(timesteps=30_000, progress=False, algo="dagger")
+    assert (short.algorithm.iterations, short.run.total_timesteps) == (3, 30_000)
+    with pytest.raises(ValueError, match="--timesteps 25000: DAgger trains whole iterations of 10,000 env steps"):
+        quickstart_config(timesteps=25_000, progress=False, algo="dagger")
 
 
 @pytest.mark.timeout(600)

@@ -78,6 +78,31 @@ def test_the_three_experiments_train_the_same_runs():
     assert grids.experiment_conditions(grids.get_experiment("online-cap")) == ("battery_drain", "failure")
 
 
+def test_each_budget_trains_one_algorithm_by_default_and_others_on_request():
+    spec = grids.get_experiment("robotarium")
+    # The paper's QMIX for smoke and paper; DAgger for cpu, where QMIX does not learn these tasks in CPU minutes.
+    assert {c.algo for c in grids.select_cells(spec, "paper")} == {c.algo for c in grids.select_cells(spec, "smoke")} \
+        == {"qmix"}
+    assert {c.algo for c in grids.select_cells(spec, "cpu")} == {"dagger"}
+    assert {c.algo for c in grids.select_cells(spec, "cpu", algorithms=["qmix"])} == {"qmix"}
+    # The table has no algorithm rows, so two algorithms in one report are refused before anything runs.
+    with pytest.raises(ValueError, match="tables one algorithm at a time; choose one of qmix, dagger with --algos"):
+        grids.select_cells(spec, "cpu", algorithms=["qmix", "dagger"])
+    # Table 1 has algorithm rows: all three at once.
+    assert {c.algo for c in grids.select_cells(grids.get_experiment("table1"), "cpu")} == {"qmix", "mappo", "dagger"}
+
+
+def test_an_experiment_without_algorithm_rows_must_default_to_one_algorithm_per_budget():
+    with pytest.raises(ValueError, match="'algorithm' has several values"):
+        grids.Experiment(name="x", title="x", algorithms=("qmix", "dagger"), tasks=(MT,), variants=("cash",),
+                         metrics=("Reward",), curves=(), smoke_subset={}, conditions=("train",),
+                         rows=("architecture",), columns=("metric",), budgets={"cpu": {"algorithms": ("dagger",)}})
+    grids.Experiment(name="x", title="x", algorithms=("qmix", "dagger"), tasks=(MT,), variants=("cash",),
+                     metrics=("Reward",), curves=(), smoke_subset={"algorithms": ("qmix",)}, conditions=("train",),
+                     rows=("architecture",), columns=("metric",),
+                     budgets={"cpu": {"algorithms": ("dagger",)}, "paper": {"algorithms": ("qmix",)}})
+
+
 def test_task_completion_is_each_tasks_own_metric():
     assert grids.metric_of(grids.COMPLETION, MT) == "material_delivered"
     assert grids.metric_of(grids.COMPLETION, PCP) == "prey_captured"
@@ -159,6 +184,10 @@ def test_robotarium_table_has_the_papers_layout_and_numbers(fake_training, tmp_p
     assert "Predator Capture Prey / Collisions (↓): paper CASH > RNN-EXP = RNN-IMP" in markdown
     for name in ("robotarium.md", "robotarium.csv", "robotarium_params.png", "robotarium_params.csv"):
         assert (tmp_path / name).exists()
+    # Which algorithm trained, and that the paper's numbers beside ours are another algorithm's; the commit.
+    assert "Trained with DAgger; report written by cashmarl " in markdown
+    assert "Ours are DAgger's, not QMIX's" in markdown
+    assert {p["algorithm"] for p in params} == {"DAgger"}
 
 
 def test_online_cap_and_zero_shot_tables_group_rows_by_condition(fake_training, tmp_path):

@@ -215,7 +215,7 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
 # -------------------------------------------------------------------------------------------------- quickstart
 
 QUICKSTART_TIMESTEPS = None  # the cpu preset's budget
-QUICKSTART_CHOICES = {"algo": ("mappo", "qmix"), "task": ("mining", "firefighting")}
+QUICKSTART_CHOICES = {"algo": ("mappo", "qmix", "dagger"), "task": ("mining", "firefighting")}
 
 
 def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
@@ -243,31 +243,35 @@ def quickstart_config(timesteps: int | None = QUICKSTART_TIMESTEPS, seeds: int =
 
     run = {"num_seeds": seeds, "eval_interval": 100_000, "eval_episodes": 64, "checkpoint_interval": 0,
            "progress": progress, "select_metric": "eval_id/success,eval_val/success"}
+    overrides = {"run": run, "task": {"validation_teams": "validation"}}
+    if algo == "dagger":  # an evaluation after every iteration (the preset's interval); the budget is iterations
+        del run["eval_interval"]
+        if timesteps is not None:
+            overrides["algorithm"] = {"iterations": _dagger_iterations(task, int(timesteps))}
     if timesteps is not None:
         run["total_timesteps"] = int(timesteps)
-    return C.build_config(algo, task, "cash", preset_name="cpu",
-                          overrides={"run": run, "task": {"validation_teams": "validation"}})
+    return C.build_config(algo, task, "cash", preset_name="cpu", overrides=overrides)
 
 
-def source_revision() -> str:
-    """The git commit of the installed source (``abc1234``, ``+dirty`` with uncommitted changes), or ``unknown``."""
-    import subprocess
+def _dagger_iterations(task: str, timesteps: int) -> int:
+    """DAgger iterations covering ``timesteps`` env steps of the cpu preset; one-line ValueError unless whole."""
+    from cashmarl.algorithms import dagger
+    from cashmarl.tasks.registry import task_entry
 
-    root = Path(__file__).resolve().parent
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown (not a git checkout)"
-    return commit + ("+dirty" if dirty else "")
+    preset = dagger.cpu_preset(task, "cash")
+    per_iteration = dagger.steps_per_iteration(dagger.DAggerConfig(**preset["algorithm"]), task_entry(task).max_steps)
+    if timesteps < per_iteration or timesteps % per_iteration:
+        raise ValueError(f"--timesteps {timesteps}: DAgger trains whole iterations of {per_iteration:,} env steps "
+                         f"here; use a positive multiple of {per_iteration:,}")
+    return timesteps // per_iteration
 
 
 @subcommand("quickstart", "train a CASH team policy in a few minutes (MAPPO on Mining by default) and test it on "
             "unseen teams", _add_quickstart_arguments)
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from cashmarl.training import engine
+
+    from cashmarl.io import source_revision
 
     revision = source_revision()
     config = quickstart_config(args.timesteps, args.seeds, progress=not args.no_progress, algo=args.algo,

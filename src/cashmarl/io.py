@@ -7,6 +7,7 @@
   nothing behind.
 * :func:`read_text` and :func:`load_yaml`: a user's file as text (missing, a folder or binary: one line naming it)
   and YAML with YAML 1.2 numbers (``5e-1`` and ``1.0e30`` are floats, not strings as in PyYAML's YAML 1.1).
+* :func:`source_revision`: the commit the code runs from, printed beside results (quickstart, reproduce reports).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import subprocess
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -30,6 +32,7 @@ __all__ = [
     "check_output_dir",
     "read_text",
     "load_yaml",
+    "source_revision",
 ]
 
 
@@ -169,3 +172,16 @@ _Loader.add_implicit_resolver(
 def load_yaml(text: str) -> Any:
     """Parses YAML text safely, with YAML 1.2 floats (see :class:`_Loader`); raises ``yaml.YAMLError``."""
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
+def source_revision() -> str:
+    """The git commit of the installed source (``abc1234``, ``+dirty`` with uncommitted changes), or ``unknown``."""
+    root = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return commit + ("+dirty" if dirty else "")

@@ -437,6 +437,11 @@ EPISODE_LENGTH = 50  # Firefighting's and Mining's max_steps; other tasks: task_
 CPU_WIDTHS = {"cash": (32, 16), "rnn": (64, 16)}
 CPU_ALGORITHM = dict(initial_trajectories=200, trajectories_per_iteration=200, num_envs=20, buffer_size=2000,
                      updates_per_iteration=100, batch_size=64, lr=3e-3)
+# Per task, what seed ablations chose on top of the above (docs/learning.md, "QMIX and DAgger on Mining"): on Mining
+# wider networks generalise to unseen teams (validation success 0.65 at 32/16, 0.84 at 128/64) and half the gradient
+# steps per iteration more so (0.88, every seed >= 0.81). The RNN baselines keep the paper's 2x CASH width.
+CPU_TASK = {"mining": {"widths": {"cash": (128, 64), "rnn": (256, 64)},
+                       "algorithm": dict(updates_per_iteration=50)}}
 
 
 def steps_per_iteration(config: DAggerConfig, episode_steps: int = EPISODE_LENGTH) -> int:
@@ -477,11 +482,13 @@ def paper_preset(task: str, architecture: str) -> dict:
 def cpu_preset(task: str, architecture: str) -> dict:
     """A CPU-sized DAgger with the paper's CASH/RNN parameter ratio: CASH 32/16 (11.5k parameters Firefighting)
     vs RNN 64 (26.5k), 10 iterations of 200 episodes, 100 updates of 64 episodes, buffer 2000, lr 3e-3 (the tiny
-    networks and budget need a larger step than the paper's 1e-4)."""
-    hidden, hyper = CPU_WIDTHS["cash" if architecture == "cash" else "rnn"]
-    algorithm = DAggerConfig(**CPU_ALGORITHM)
-    return {"network": {"hidden_dim": hidden, "hyper_hidden_dim": hyper}, "algorithm": dict(CPU_ALGORITHM),
-            "run": _run_section(algorithm, task), **config_lib.paper_team_section(architecture)}
+    networks and budget need a larger step than the paper's 1e-4). Mining (:data:`CPU_TASK`): CASH 128/64 vs RNN
+    256, 50 updates per iteration."""
+    own = CPU_TASK.get(task, {})
+    hidden, hyper = own.get("widths", CPU_WIDTHS)["cash" if architecture == "cash" else "rnn"]
+    settings = {**CPU_ALGORITHM, **own.get("algorithm", {})}
+    return {"network": {"hidden_dim": hidden, "hyper_hidden_dim": hyper}, "algorithm": settings,
+            "run": _run_section(DAggerConfig(**settings), task), **config_lib.paper_team_section(architecture)}
 
 
 PRESETS = {"paper": paper_preset, "cpu": cpu_preset}

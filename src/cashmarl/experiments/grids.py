@@ -17,8 +17,9 @@ Budgets
   Robotarium experiments use the paper's 3 seeds and 500 (12 robots: 17) evaluation episodes per seed.
 
 Robotarium experiments
-  ``robotarium``, ``online-cap`` and ``zero-shot-12`` train the *same* cells (QMIX x Material Transport, Predator
-  Capture Prey x RNN-IMP, RNN-EXP, CASH on 4-robot teams observing their 3 nearest teammates) and differ only in how
+  ``robotarium``, ``online-cap`` and ``zero-shot-12`` train the *same* cells (Material Transport, Predator
+  Capture Prey x RNN-IMP, RNN-EXP, CASH on 4-robot teams observing their 3 nearest teammates; the paper's QMIX under
+  ``smoke`` and ``paper``, DAgger under ``cpu``, any one of them with ``--algos``) and differ only in how
   the final checkpoints are evaluated (:class:`Condition`: the training teams; the same with the paper's Failure or
   Battery Drain; 12-robot teams). Run into one ``--out`` folder, the second and third reuse the first's runs.
 
@@ -156,6 +157,14 @@ def metric_of(metric: str, task: str) -> str:
     return completion
 
 
+def _default_algorithms(experiment: "Experiment", budget: str) -> tuple[str, ...] | None:
+    """The algorithms a budget trains when ``--algos`` is not given (None: all of the grid's)."""
+    if budget == "smoke" and "algorithms" in experiment.smoke_subset:
+        return tuple(experiment.smoke_subset["algorithms"])
+    chosen = experiment.budgets.get(budget, {}).get("algorithms")
+    return None if chosen is None else tuple(chosen)
+
+
 @dataclasses.dataclass(frozen=True)
 class Experiment:
     """One paper experiment.
@@ -176,8 +185,10 @@ class Experiment:
         table's rows and columns, the paper's layout.
       paper: the paper's numbers, ``{(condition, task, variant, column): (mean, std)}``, for ``paper_algorithm``;
         shown beside ours. paper_params: the paper's parameter counts, ``{(task, variant): "162K"}``.
-      budgets: per budget, ``{"seeds": S, "episodes": E, "overrides": {...}}`` replacing the budget's seeds, report
-        evaluation episodes per seed, and adding config overrides.
+      budgets: per budget, ``{"seeds": S, "episodes": E, "overrides": {...}, "algorithms": (...)}`` replacing the
+        budget's seeds, report evaluation episodes per seed, adding config overrides, and choosing the algorithms the
+        budget trains by default (``--algos`` picks others of :attr:`algorithms`). An experiment whose layout has no
+        ``algorithm`` key tables one algorithm at a time, so every budget must then default to one.
     """
 
     name: str
@@ -205,7 +216,9 @@ class Experiment:
         if needs != bool(self.conditions):
             raise ValueError(f"experiment {self.name!r}: conditions are needed exactly when a metric column has none")
         used = self.rows + self.columns
-        single = {"algorithm": len(self.algorithms) == 1, "task": len(self.tasks) == 1,
+        one_algorithm = len(self.algorithms) == 1 or all(
+            len(_default_algorithms(self, budget) or self.algorithms) == 1 for budget in BUDGETS)
+        single = {"algorithm": one_algorithm, "task": len(self.tasks) == 1,
                   "condition": len(self.conditions) <= 1, "architecture": False, "metric": False}
         if len(set(used)) != len(used) or not set(used) <= set(single):
             raise ValueError(f"experiment {self.name!r}: rows + columns must be distinct keys of {tuple(single)}")
@@ -349,11 +362,15 @@ _PAPER_PARAMS = {(_MT, "rnn-imp"): "401K", (_MT, "rnn-exp"): "401K", (_MT, "cash
                  (_PCP, "rnn-imp"): "402K", (_PCP, "rnn-exp"): "402K", (_PCP, "cash"): "164K"}
 # The paper: 3 training seeds; 500 evaluation episodes per seed (12 robots: 50 across 3 seeds). The cpu budget
 # checkpoints every 100k env steps so that a killed run loses little.
-_ROBOTARIUM_BUDGETS = {"cpu": {"episodes": 100, "overrides": {"run": {"checkpoint_interval": 100_000}}},
-                       "paper": {"seeds": 3, "episodes": 500}}
-_ROBOTARIUM_GRID = dict(algorithms=("qmix",), tasks=(_MT, _PCP), variants=("rnn-imp", "rnn-exp", "cash"),
+# The paper trains these cells with QMIX (the `paper` budget and `smoke` do too). At a CPU budget QMIX does not learn
+# these tasks (300k env steps: the time penalty only, docs/robotarium.md) while DAgger, imitating the tasks' experts,
+# does in a few minutes, so the `cpu` budget trains DAgger by default; `--algos qmix` runs QMIX's cpu preset instead.
+_ROBOTARIUM_BUDGETS = {"cpu": {"episodes": 100, "algorithms": ("dagger",),
+                               "overrides": {"run": {"checkpoint_interval": 100_000}}},
+                       "paper": {"seeds": 3, "episodes": 500, "algorithms": ("qmix",)}}
+_ROBOTARIUM_GRID = dict(algorithms=("qmix", "dagger"), tasks=(_MT, _PCP), variants=("rnn-imp", "rnn-exp", "cash"),
                         curves=("train/team_return", "eval_id/team_return", "eval_id/makespan"), neighbours=3,
-                        smoke_subset={"variants": ("cash",)}, paper_params=_PAPER_PARAMS)
+                        smoke_subset={"algorithms": ("qmix",), "variants": ("cash",)}, paper_params=_PAPER_PARAMS)
 
 EXPERIMENTS.update({
     "robotarium": Experiment(
@@ -392,8 +409,8 @@ EXPERIMENTS.update({
         rows=("condition", "architecture"),
         columns=("task", "metric"),
         paper=_paper_table(_PAPER_12),
-        budgets={"cpu": {"episodes": 32, "overrides": {"run": {"checkpoint_interval": 100_000}}},
-                 "paper": {"seeds": 3, "episodes": 17}},
+        budgets={"cpu": {**_ROBOTARIUM_BUDGETS["cpu"], "episodes": 32},
+                 "paper": {**_ROBOTARIUM_BUDGETS["paper"], "episodes": 17}},
         note="Paper Table \"marbler-scale\". The policies of `robotarium` on 12-robot teams (doubled material / "
              "prey, 3 nearest teammates observed).",
         **_ROBOTARIUM_GRID,
@@ -479,12 +496,17 @@ def _choose(what: str, requested, allowed: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def select_cells(experiment: Experiment, budget: str, *, algorithms=None, tasks=None, variants=None) -> list[Cell]:
-    """The cells to run: the whole grid, or for ``smoke`` its :attr:`Experiment.smoke_subset`, narrowed (or, for
-    smoke, widened) by the explicit selections. Raises ValueError for a selection outside the grid."""
+    """The cells to run: the whole grid, or for ``smoke`` its :attr:`Experiment.smoke_subset` (and for any budget
+    the algorithms it defaults to, ``budgets[budget]["algorithms"]``), narrowed (or widened) by the explicit
+    selections. Raises ValueError for a selection outside the grid, or for several algorithms where the
+    experiment's table has no algorithm rows or columns."""
     check_budget(budget)
     subset = experiment.smoke_subset if budget == "smoke" else {}
-    algorithms = _choose("algorithm", algorithms if algorithms is not None else subset.get("algorithms"),
+    algorithms = _choose("algorithm", algorithms if algorithms is not None else _default_algorithms(experiment, budget),
                          experiment.algorithms)
+    if len(algorithms) > 1 and "algorithm" not in experiment.rows + experiment.columns:
+        raise ValueError(f"experiment {experiment.name!r} tables one algorithm at a time; choose one of "
+                         f"{', '.join(algorithms)} with --algos")
     tasks = _choose("task", tasks if tasks is not None else subset.get("tasks"), experiment.tasks)
     variants = _choose("architecture", variants if variants is not None else subset.get("variants"),
                        experiment.variants)

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Callable
 
 from cashmarl.experiments import grids
-from cashmarl.io import atomic_write_text, check_output_dir, write_json_atomic
+from cashmarl.io import atomic_write_text, check_output_dir, source_revision, write_json_atomic
 
 __all__ = ["ReproduceResult", "reproduce", "prepare"]
 
@@ -274,6 +274,9 @@ def _markdown_report(spec, budget, planned, table, reference, ordering, params_r
         f"{first.run.num_seeds} seed(s) each, {grids.eval_episodes(budget, spec)} greedy episodes per seed and "
         f"evaluation condition. {spec.note}",
         "",
+        f"Trained with {', '.join(dict.fromkeys(grids.ALGORITHM_LABELS[cell.algo] for cell, _ in planned))}; report "
+        f"written by cashmarl {source_revision()}.",
+        "",
         table_to_markdown(table, decimals=2, with_interval=True, reference=reference if spec.paper else None),
     ]
     if ordering:
@@ -400,6 +403,11 @@ def reproduce(
         notes.append(f"The paper's numbers are {grids.ALGORITHM_LABELS[spec.paper_algorithm]}'s; its ± is the "
                      "standard deviation over its evaluation episodes (pooled over seeds), ours over seeds: compare "
                      "means, not spreads.")
+        ours = sorted({cell.algo for cell, _ in planned} - {spec.paper_algorithm})
+        if ours and "algorithm" not in spec.rows + spec.columns:
+            notes.append(f"Ours are {', '.join(grids.ALGORITHM_LABELS[a] for a in ours)}'s, not "
+                         f"{grids.ALGORITHM_LABELS[spec.paper_algorithm]}'s: compare the architectures' order, not "
+                         "the values (docs/robotarium.md).")
     if budget == "smoke":
         notes.append("smoke budget: tiny networks and one or two updates; the numbers only show that the pipeline works")
     reused = [name for name, action in actions.items() if action == "reused"]
