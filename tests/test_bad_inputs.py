@@ -115,7 +115,9 @@ CLI_CASES = [
     ("resume-with-flags", lambda r, f, h: ["train", "--resume", r, "--seeds", "3"], "drop --seeds"),
     # --- quickstart
     ("quickstart-timesteps-inf", lambda r, f, h: ["quickstart", "--timesteps", "inf"], "--timesteps"),
-    ("quickstart-algo", lambda r, f, h: ["quickstart", "--algo", "dagger"], "'dagger'"),
+    ("quickstart-algo", lambda r, f, h: ["quickstart", "--algo", "bc"], "'bc'"),
+    ("quickstart-dagger-partial-iteration", lambda r, f, h: ["quickstart", "--algo", "dagger", "--timesteps", "25000"],
+     "whole iterations of 10,000 env steps"),
     ("quickstart-run-dir-unwritable", lambda r, f, h: ["quickstart", "--run-dir", "/proc/cashmarl-test/q"],
      "cannot write"),
     # --- eval
