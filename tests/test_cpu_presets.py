@@ -33,19 +33,24 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         assert paper.network.hidden_dim == 2048 and paper.algorithm.updates_per_iteration == 100
 
 
-def test_quickstart_is_the_mappo_cpu_preset_on_mining():
+def test_quickstart_is_the_dagger_cpu_preset_on_mining_and_mappo_on_request():
     from cashmarl.cli import quickstart_config
     from cashmarl.io import source_revision
 
     config = quickstart_config(progress=False)
+    cpu = build_config("dagger", "mining", "cash", preset_name="cpu")
+    assert config.algo == "dagger" and config.algorithm == cpu.algorithm and config.network == cpu.network
+    assert config.run.total_timesteps == cpu.run.total_timesteps == 100_000
+    mappo = quickstart_config(progress=False, algo="mappo")
     cpu = build_config("mappo", "mining", "cash", preset_name="cpu")
-    assert config.algorithm == cpu.algorithm and config.network == cpu.network
-    assert config.run.total_timesteps == cpu.run.total_timesteps == 1_000_000
+    assert mappo.algorithm == cpu.algorithm and mappo.network == cpu.network
+    assert mappo.run.total_timesteps == cpu.run.total_timesteps == 1_000_000
+    assert mappo.run.eval_interval == 100_000
     assert config.task.test_teams == "test"  # the paper's unseen teams are the quickstart's OOD check
     # the policy is chosen on training and validation teams, never on the test teams it reports
     assert config.task.validation_teams == "validation"
     assert config.run.select_metric == "eval_id/success,eval_val/success"
-    assert quickstart_config(timesteps=5000, progress=False).run.total_timesteps == 5000
+    assert quickstart_config(timesteps=5000, progress=False, algo="mappo").run.total_timesteps == 5000
     assert source_revision()  # a commit hash or 'unknown (...)', printed with the results
 
 
@@ -87,14 +92,17 @@ def test_quickstart_command_reports_id_validation_and_test_teams_and_the_kept_po
 
     from cashmarl import cli
 
-    assert cli.main(["quickstart", "--timesteps", "1600", "--run-dir", str(tmp_path / "qs"), "--no-progress"]) == 0
-    out = capsys.readouterr().out
+    # The default (DAgger) for one iteration: an evaluation before training and one after it.
+    assert cli.main(["quickstart", "--timesteps", "10000", "--run-dir", str(tmp_path / "qs"), "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    out = captured.out
+    assert "quickstart: DAgger + CASH on mining (preset cpu), 10,000 env steps" in captured.err
     for label in ("training teams (ID)", "validation teams (selection)", "unseen test teams (OOD)"):
         assert label in out and f"{label} before training" in out
     final = json.loads((tmp_path / "qs" / "final_eval.json").read_text())
     assert final["select_metric"] == "eval_id/success,eval_val/success"
     kept = final["selected_env_steps"][0]
-    assert kept in (0, 800, 1600) and f"from env step(s) {kept:,}" in out
+    assert kept in (0, 10_000) and f"from env step(s) {kept:,}" in out
 
 
 # Env steps of each learning-signal run on Rendezvous: MAPPO 20 updates (16 envs x 50 steps), QMIX 100 updates (8

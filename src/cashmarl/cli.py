@@ -215,26 +215,32 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
 # -------------------------------------------------------------------------------------------------- quickstart
 
 QUICKSTART_TIMESTEPS = None  # the cpu preset's budget
-QUICKSTART_CHOICES = {"algo": ("mappo", "qmix", "dagger"), "task": ("mining", "firefighting")}
+QUICKSTART_CHOICES = {"algo": ("dagger", "mappo", "qmix"), "task": ("mining", "firefighting")}
+QUICKSTART_LABELS = {"dagger": "DAgger", "mappo": "MAPPO", "qmix": "QMIX"}
 
 
 def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-dir", default="runs/quickstart", help="run folder (default runs/quickstart)")
-    parser.add_argument("--algo", default="mappo", choices=QUICKSTART_CHOICES["algo"], help="algorithm (default mappo)")
+    parser.add_argument("--algo", default="dagger", choices=QUICKSTART_CHOICES["algo"],
+                        help="algorithm (default dagger: imitation of the task's expert, the setting whose seeds "
+                             "all generalise best; docs/learning.md)")
     parser.add_argument("--task", default="mining", choices=QUICKSTART_CHOICES["task"], help="task (default mining)")
     parser.add_argument("--timesteps", type=env_steps, default=QUICKSTART_TIMESTEPS,
-                        help="env transitions (default: the cpu preset's, 1M for MAPPO on Mining)")
+                        help="env transitions (default: the cpu preset's; 100k for DAgger on Mining, in whole "
+                             "iterations of 10k; 1M for MAPPO)")
     parser.add_argument("--seeds", type=int, default=1, help="seeds (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def quickstart_config(timesteps: int | None = QUICKSTART_TIMESTEPS, seeds: int = 1, progress: bool = True,
-                      algo: str = "mappo", task: str = "mining"):
+                      algo: str = "dagger", task: str = "mining"):
     """A CASH team policy that learns within a few CPU minutes, tested on unseen teams.
 
     The algorithm's ``cpu`` preset (docs/learning.md: chosen by seed ablations on training and validation teams) for
-    CASH on ``task``; default MAPPO on Mining, 1M env steps. ``timesteps`` replaces the preset's budget (the learning
-    rate then anneals over it). Evaluation every 100k steps with 64 greedy episodes per team set, on the training
+    CASH on ``task``; default DAgger on Mining (CASH 128/64, 10 iterations of 200 episodes, 100k env steps), the
+    cell whose ten seeds generalise best to unseen teams (docs/learning.md). ``timesteps`` replaces the preset's
+    budget (MAPPO and QMIX: their learning rate and exploration then anneal over it; DAgger: whole iterations).
+    Evaluation every 100k steps (DAgger: after every iteration) with 64 greedy episodes per team set, on the training
     teams, the validation teams and the paper's unseen test teams; each seed keeps the policy of its best
     evaluation on training + validation teams (``run.select_metric``; never chosen on the test teams, which stay the
     out-of-distribution check). No intermediate checkpoints.
@@ -266,7 +272,7 @@ def _dagger_iterations(task: str, timesteps: int) -> int:
     return timesteps // per_iteration
 
 
-@subcommand("quickstart", "train a CASH team policy in a few minutes (MAPPO on Mining by default) and test it on "
+@subcommand("quickstart", "train a CASH team policy in a few minutes (DAgger on Mining by default) and test it on "
             "unseen teams", _add_quickstart_arguments)
 def cmd_quickstart(args: argparse.Namespace) -> int:
     from cashmarl.training import engine
@@ -278,7 +284,8 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
                                task=args.task)
 
     def announce(planned_env_steps: int) -> None:
-        print(f"quickstart: {args.algo.upper()} + CASH on {args.task} (preset cpu), {planned_env_steps:,} env steps, "
+        print(f"quickstart: {QUICKSTART_LABELS[args.algo]} + CASH on {args.task} (preset cpu), "
+              f"{planned_env_steps:,} env steps, "
               f"{config.run.num_seeds} seed(s) -> {args.run_dir}; cashmarl {revision}", file=sys.stderr)
 
     start = time.perf_counter()
