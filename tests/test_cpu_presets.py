@@ -92,17 +92,18 @@ def test_quickstart_command_reports_id_validation_and_test_teams_and_the_kept_po
 
     from cashmarl import cli
 
-    # The default (DAgger) for one iteration: an evaluation before training and one after it.
-    assert cli.main(["quickstart", "--timesteps", "10000", "--run-dir", str(tmp_path / "qs"), "--no-progress"]) == 0
+    # MAPPO for two updates (the command's path is every algorithm's; DAgger's config: the test above).
+    assert cli.main(["quickstart", "--algo", "mappo", "--timesteps", "1600", "--run-dir", str(tmp_path / "qs"),
+                     "--no-progress"]) == 0
     captured = capsys.readouterr()
     out = captured.out
-    assert "quickstart: DAgger + CASH on mining (preset cpu), 10,000 env steps" in captured.err
+    assert "quickstart: MAPPO + CASH on mining (preset cpu), 1,600 env steps" in captured.err
     for label in ("training teams (ID)", "validation teams (selection)", "unseen test teams (OOD)"):
         assert label in out and f"{label} before training" in out
     final = json.loads((tmp_path / "qs" / "final_eval.json").read_text())
     assert final["select_metric"] == "eval_id/success,eval_val/success"
     kept = final["selected_env_steps"][0]
-    assert kept in (0, 10_000) and f"from env step(s) {kept:,}" in out
+    assert kept in (0, 800, 1600) and f"from env step(s) {kept:,}" in out
 
 
 # Env steps of each learning-signal run on Rendezvous: MAPPO 20 updates (16 envs x 50 steps), QMIX 100 updates (8
@@ -126,7 +127,8 @@ def test_cpu_preset_improves_the_greedy_return_on_a_tiny_task(algo, rendezvous):
     # 32/16), small enough as it is. QMIX keeps the paper's hyperparameters: ε still anneals over 800k transitions,
     # so the replay holds near-random behaviour, which the greedy policy learns from off-policy; nothing is shortened
     # but the budget (over which QMIX and MAPPO decay their learning rates) and DAgger's iterations (its run length).
-    cpu = config_lib.algorithm_entry(algo).presets["cpu"]("mining", "cash")
+    # DAgger's Mining preset is wider (128/64) than its other tasks' (32/16); the narrow one keeps this test fast.
+    cpu = config_lib.algorithm_entry(algo).presets["cpu"]("firefighting" if algo == "dagger" else "mining", "cash")
     algorithm_section = dict(cpu.get("algorithm", {}))
     if algo == "dagger":
         algorithm_section["iterations"] = 1
