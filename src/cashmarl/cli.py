@@ -216,7 +216,6 @@ def format_eval_table(metrics: dict, before: dict | None = None) -> str:
 
 QUICKSTART_TIMESTEPS = None  # the cpu preset's budget
 QUICKSTART_CHOICES = {"algo": ("dagger", "mappo", "qmix"), "task": ("mining", "firefighting")}
-QUICKSTART_LABELS = {"dagger": "DAgger", "mappo": "MAPPO", "qmix": "QMIX"}
 
 
 def _add_quickstart_arguments(parser: argparse.ArgumentParser) -> None:
@@ -253,38 +252,27 @@ def quickstart_config(timesteps: int | None = QUICKSTART_TIMESTEPS, seeds: int =
     if algo == "dagger":  # an evaluation after every iteration (the preset's interval); the budget is iterations
         del run["eval_interval"]
         if timesteps is not None:
-            overrides["algorithm"] = {"iterations": _dagger_iterations(task, int(timesteps))}
+            from cashmarl.algorithms import dagger
+
+            overrides["algorithm"] = {"iterations": dagger.cpu_iterations(task, int(timesteps))}
     if timesteps is not None:
         run["total_timesteps"] = int(timesteps)
     return C.build_config(algo, task, "cash", preset_name="cpu", overrides=overrides)
 
 
-def _dagger_iterations(task: str, timesteps: int) -> int:
-    """DAgger iterations covering ``timesteps`` env steps of the cpu preset; one-line ValueError unless whole."""
-    from cashmarl.algorithms import dagger
-    from cashmarl.tasks.registry import task_entry
-
-    preset = dagger.cpu_preset(task, "cash")
-    per_iteration = dagger.steps_per_iteration(dagger.DAggerConfig(**preset["algorithm"]), task_entry(task).max_steps)
-    if timesteps < per_iteration or timesteps % per_iteration:
-        raise ValueError(f"--timesteps {timesteps}: DAgger trains whole iterations of {per_iteration:,} env steps "
-                         f"here; use a positive multiple of {per_iteration:,}")
-    return timesteps // per_iteration
-
-
 @subcommand("quickstart", "train a CASH team policy in a few minutes (DAgger on Mining by default) and test it on "
             "unseen teams", _add_quickstart_arguments)
 def cmd_quickstart(args: argparse.Namespace) -> int:
-    from cashmarl.training import engine
-
+    from cashmarl.experiments.grids import ALGORITHM_LABELS
     from cashmarl.io import source_revision
+    from cashmarl.training import engine
 
     revision = source_revision()
     config = quickstart_config(args.timesteps, args.seeds, progress=not args.no_progress, algo=args.algo,
                                task=args.task)
 
     def announce(planned_env_steps: int) -> None:
-        print(f"quickstart: {QUICKSTART_LABELS[args.algo]} + CASH on {args.task} (preset cpu), "
+        print(f"quickstart: {ALGORITHM_LABELS[args.algo]} + CASH on {args.task} (preset cpu), "
               f"{planned_env_steps:,} env steps, "
               f"{config.run.num_seeds} seed(s) -> {args.run_dir}; cashmarl {revision}", file=sys.stderr)
 

@@ -491,6 +491,17 @@ def cpu_preset(task: str, architecture: str) -> dict:
             "run": _run_section(DAggerConfig(**settings), task), **config_lib.paper_team_section(architecture)}
 
 
+def cpu_iterations(task: str, timesteps: int) -> int:
+    """The iterations of the ``cpu`` preset (CASH) that cover ``timesteps`` env steps; a one-line ValueError unless
+    they are whole (the quickstart's ``--timesteps``)."""
+    settings = cpu_preset(task, "cash")["algorithm"]
+    per_iteration = steps_per_iteration(DAggerConfig(**settings), task_entry(task).max_steps)
+    if timesteps < per_iteration or timesteps % per_iteration:
+        raise ValueError(f"--timesteps {timesteps}: DAgger trains whole iterations of {per_iteration:,} env steps "
+                         f"here; use a positive multiple of {per_iteration:,}")
+    return timesteps // per_iteration
+
+
 PRESETS = {"paper": paper_preset, "cpu": cpu_preset}
 
 
