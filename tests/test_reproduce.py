@@ -57,6 +57,18 @@ def test_smoke_cell_writes_table_curves_and_parameter_counts(one_cell):
     assert params[0]["architecture"] == "CASH" and int(params[0]["params"]) == evaluation["params"] > 0
 
 
+def test_evaluation_records_name_no_path_of_this_machine(one_cell):
+    """The evaluation JSON reads the same after the output folder is moved or committed: the run folder relative to
+    it, the built-in team files by their place in the package."""
+    out, cell, _ = one_cell
+    text = (out / "evals" / f"{cell.name}.json").read_text()
+    evaluation = json.loads(text)
+    for name, summary in evaluation["evals"].items():
+        assert summary["run"] == f"runs/{cell.name}", name
+        assert summary["team_source"].startswith("team file 'cashmarl/tasks/data/firefighting_3_"), name
+    assert str(out) not in text and str(out.resolve()) not in text
+
+
 def test_second_call_reuses_the_finished_run(one_cell):
     out, cell, _ = one_cell
     metrics_before = (out / "runs" / cell.name / "metrics.csv").read_bytes()

@@ -104,6 +104,15 @@ def test_builtin_files_are_package_data():
     assert resource.is_file() and resource.name == "firefighting_12_test.yaml"
 
 
+def test_team_sources_name_packaged_files_by_their_place_in_the_package(tmp_path):
+    """Built-in tables are named by package path, not by this machine's absolute path (records written from them
+    must read the same everywhere); a user's file keeps the path it was given."""
+    assert T.builtin_teams("mining", "test").source == "team file 'cashmarl/tasks/data/mining_4_test.yaml'"
+    own = tmp_path / "mine.yaml"
+    T.save_teams(T.builtin_teams("mining", "test"), own)
+    assert T.load_teams(own, task="mining").source == f"team file '{own}'"
+
+
 @pytest.mark.parametrize("call,needle", [
     (lambda: T.builtin_teams("soccer", "train"), "'soccer'"),
     (lambda: T.builtin_teams("mining", "holdout"), "'holdout'"),

@@ -252,6 +252,9 @@ EXPERIMENTS = {
         curves=_CURVES,
         smoke_subset={"tasks": ("firefighting",), "variants": ("rnn-imp", "cash")},
         note="Paper Table 1.",
+        # The cpu budget takes hours (docs/experiments.md): a checkpoint every 1M env steps (QMIX's replay buffer makes
+        # each a few hundred MB), so an interrupted run resumes close to where it stopped.
+        budgets={"cpu": {"overrides": {"run": {"checkpoint_interval": 1_000_000}}}},
     ),
     "indv": Experiment(
         name="indv",

@@ -139,6 +139,8 @@ def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, conditio
                                                episodes=episodes, cache=cache,
                                                capability_change=condition.capability_change)
         evals[name] = result.summary()
+        # Paths relative to the output folder, so that the folder reads the same after it is moved or committed.
+        evals[name]["run"] = run_dir.relative_to(eval_path.parent.parent).as_posix()
     record = {
         "cell": cell.name,
         "update": trained.update,

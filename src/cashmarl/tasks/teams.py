@@ -46,6 +46,7 @@ __all__ = [
     "builtin_team_file",
     "builtin_teams",
     "load_teams",
+    "team_file_name",
     "per_seed_teams",
     "resolve_teams",
     "save_teams",
@@ -401,7 +402,7 @@ def load_teams(source, *, task: str | None = None) -> TeamSet:
     if not isinstance(source, (str, os.PathLike)):
         raise ValueError(f"team source must be a path or a mapping, got {type(source).__name__}")
     path = Path(source)
-    where = f"team file '{path}'"
+    where = team_file_name(path)
     if path.suffix == "" and not path.is_file():
         raise ValueError(f"teams {str(source)!r} is neither a built-in team set ({', '.join(SPLITS)}) nor a team "
                          f"file ending in {', '.join(_EXTENSIONS)}")
@@ -505,6 +506,20 @@ def _check_task_and_size(task: str, num_agents: int | None) -> int:
         raise ValueError(f"no built-in {task} teams for num_agents={num_agents!r}; allowed: {allowed} "
                          "(pass your own team file for other sizes)")
     return int(num_agents)
+
+
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+
+
+def team_file_name(path) -> str:
+    """How records and messages name a team file: ``team file 'cashmarl/tasks/data/mining_4_test.yaml'`` for one
+    inside the installed package (so evaluation JSON and reports written from it read the same on every machine),
+    else ``team file '<path as given>'``."""
+    try:
+        inside = Path(path).resolve().relative_to(_PACKAGE_ROOT)
+    except ValueError:
+        return f"team file '{path}'"
+    return f"team file 'cashmarl/{inside.as_posix()}'"
 
 
 def builtin_team_file(task: str, split: str, num_agents: int | None = None):

@@ -105,7 +105,9 @@ class RobotariumTask(CapabilityEnv):
             teams = spec
         else:
             data = spec if isinstance(spec, Mapping) else read_team_file(spec)
-            source = "team data" if isinstance(spec, Mapping) else f"team file {str(spec)!r}"
+            from cashmarl.tasks.teams import team_file_name
+
+            source = "team data" if isinstance(spec, Mapping) else team_file_name(spec)
             if isinstance(data, Mapping) and "classes" in data:
                 teams = capability_sets_from_mapping(data, task=cls.name, capability_names=cls.capability_names,
                                                      source=source)
