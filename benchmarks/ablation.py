@@ -52,7 +52,8 @@ def main(argv=None) -> int:
     parser.add_argument("--preset", default="paper")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--timesteps", type=float, default=320_000)
+    parser.add_argument("--timesteps", type=float, default=None,
+                        help="env steps per seed (default: the preset's budget, e.g. DAgger's whole iterations)")
     parser.add_argument("--train-teams", default="train")
     parser.add_argument("--eval-teams", default="validation", help="the OOD-like set (default: validation teams)")
     parser.add_argument("--eval-episodes", type=int, default=64)
@@ -63,10 +64,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     variants = [parse_variant(v) for v in (args.variant or ["default="])]
-    timesteps = int(args.timesteps)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for name, overrides in variants:
+        timesteps = int(args.timesteps) if args.timesteps is not None else C.build_config(
+            args.algo, args.task, args.arch, overrides=overrides, preset_name=args.preset).run.total_timesteps
         run = {"total_timesteps": timesteps, "num_seeds": args.seeds, "seeds_per_program": args.seeds,
                "seed": args.first_seed, "eval_interval": max(1, timesteps // args.evals),
                "eval_episodes": args.eval_episodes, "checkpoint_interval": 0, "progress": False,

@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+from cashmarl.io import write_json_atomic  # noqa: E402
 from cashmarl.training import config as C  # noqa: E402
 from cashmarl.training import engine  # noqa: E402
 
@@ -93,9 +94,7 @@ def main(argv=None) -> int:
     reached = [r["wall_s"] for r in rows if r["reached"]]
     print(f"reached the target: {len(reached)}/{len(rows)} seeds"
           + (f"; median time to it {median(reached):.0f} s" if reached else ""))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / f"{args.algo}-{args.task}-{args.arch}-{args.preset}.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_json_atomic(Path(args.out) / f"{args.algo}-{args.task}-{args.arch}-{args.preset}.json", rows)
     return 0
 
 

@@ -186,6 +186,25 @@ def _tiny_config(task="firefighting", architecture="cash", seeds=1, iterations=4
     return config_lib.build_config("dagger", task, architecture, overrides=overrides)
 
 
+@pytest.mark.parametrize("decay", [False, True])
+def test_learning_rate_is_constant_or_decays_linearly_to_zero_over_every_gradient_step(decay):
+    """Adam's first steps on a constant gradient move each parameter by ~lr; with ``lr_linear_decay`` the step
+    shrinks by lr / (iterations x updates_per_iteration) per gradient step and is 0 from the last one on."""
+    algorithm = engine.build_algorithm(_tiny_config(iterations=2, updates_per_iteration=2, lr_linear_decay=decay))
+    total = 2 * 2
+    params = {"w": jnp.zeros(3)}
+    state = algorithm.optimizer.init(params)
+    grads = {"w": jnp.full(3, 0.1)}  # global norm 0.17 < max_grad_norm: not clipped
+    steps = []
+    for _ in range(total + 1):
+        updates, state = algorithm.optimizer.update(grads, state, params)
+        steps.append(float(-updates["w"][0]))
+    lr = TINY["lr"]
+    adam = 0.1 / (0.1 + algorithm.algo.adam_eps)  # m_hat / (sqrt(v_hat) + eps) for a constant gradient
+    expected = [lr * (1 - k / total) * adam if decay else lr * adam for k in range(total + 1)]
+    np.testing.assert_allclose(steps, expected, rtol=1e-5, atol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def iterated():
     """A DAgger and the states after 0..3 iterations (one compiled ``update``, called with each new state)."""

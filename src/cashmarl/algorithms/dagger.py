@@ -79,7 +79,10 @@ class DAggerConfig:
     """'cross-entropy' on the expert action (default); 'mse': mean squared error between the raw outputs and the
     one-hot expert action, averaged over every element (the reference's loss; docs/deviations.md, DAgger D3)."""
     lr: float = 1e-4
-    """AdamW learning rate, constant (paper 1e-4, no decay)."""
+    """AdamW learning rate (paper 1e-4, no decay)."""
+    lr_linear_decay: bool = False
+    """Decay the learning rate linearly from ``lr`` to 0 over all ``iterations x updates_per_iteration`` gradient
+    steps (QMIX's ``lr_linear_decay``); False = constant, the paper's."""
     adam_eps: float = 1e-3
     """AdamW epsilon (paper 0.001)."""
     weight_decay: float = 0.0
@@ -342,8 +345,10 @@ class DAgger:
         # Behaviour cloning: every step follows the expert, so the learner's forward pass in collection is skipped.
         self.learner_acts = algo.beta_schedule != "constant-1"
         self.buffer = make_buffer(algo.buffer_size, algo.batch_size)
+        learning_rate = (optax.linear_schedule(algo.lr, 0.0, algo.iterations * algo.updates_per_iteration)
+                         if algo.lr_linear_decay else algo.lr)
         self.optimizer = optim.clipped(
-            optax.adamw(algo.lr, eps=algo.adam_eps, weight_decay=algo.weight_decay), algo.max_grad_norm
+            optax.adamw(learning_rate, eps=algo.adam_eps, weight_decay=algo.weight_decay), algo.max_grad_norm
         )
         self.greedy = rollout.greedy_policy(self.agent_network)
         self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, config.run.eval_episodes,
