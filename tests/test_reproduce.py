@@ -55,6 +55,10 @@ def test_smoke_cell_writes_table_curves_and_parameter_counts(one_cell):
         assert float(rows[0][f"Firefighting {column} std"]) == pytest.approx(np.std(per_seed, ddof=1))
     params = list(csv.DictReader(open(out / "table1_params.csv")))
     assert params[0]["architecture"] == "CASH" and int(params[0]["params"]) == evaluation["params"] > 0
+    # The paper's Table 1 numbers sit beside ours (QMIX CASH Firefighting: ID 0.96 ± 0.10, OOD SND 0.28 ± 0.03).
+    assert rows[0]["Firefighting ID success paper"] == "0.96 ± 0.10"
+    assert rows[0]["Firefighting OOD SND paper"] == "0.28 ± 0.03"
+    assert "its ± is the standard deviation over its seeds" in markdown
 
 
 def test_evaluation_records_name_no_path_of_this_machine(one_cell):

@@ -183,8 +183,9 @@ class Experiment:
         is a group of rows (record key ``condition``).
       rows, columns: record keys (``algorithm``, ``task``, ``condition``, ``architecture``, ``metric``) forming the
         table's rows and columns, the paper's layout.
-      paper: the paper's numbers, ``{(condition, task, variant, column): (mean, std)}``, for ``paper_algorithm``;
-        shown beside ours. paper_params: the paper's parameter counts, ``{(task, variant): "162K"}``.
+      paper: the paper's numbers, ``{(algorithm, condition, task, variant, column): (mean, std)}``, shown beside
+        ours; paper_spread: what the paper's ± is (the report says it). paper_params: the paper's parameter counts,
+        ``{(task, variant): "162K"}``.
       budgets: per budget, ``{"seeds": S, "episodes": E, "overrides": {...}, "algorithms": (...)}`` replacing the
         budget's seeds, report evaluation episodes per seed, adding config overrides, and choosing the algorithms the
         budget trains by default (``--algos`` picks others of :attr:`algorithms`). An experiment whose layout has no
@@ -207,7 +208,7 @@ class Experiment:
     rows: tuple[str, ...] = ("algorithm", "architecture")
     columns: tuple[str, ...] = ("task", "metric")
     paper: Mapping[tuple[str, str, str, str], tuple[float, float]] = dataclasses.field(default_factory=dict)
-    paper_algorithm: str = "qmix"
+    paper_spread: str = "the standard deviation over its evaluation episodes (pooled over seeds)"
     paper_params: Mapping[tuple[str, str], str] = dataclasses.field(default_factory=dict)
     budgets: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
@@ -228,6 +229,11 @@ class Experiment:
                              "column key")
 
     @property
+    def paper_algorithms(self) -> tuple[str, ...]:
+        """The algorithms the paper's numbers (:attr:`paper`) are of, in grid order."""
+        return tuple(a for a in ALGORITHMS if any(key[0] == a for key in self.paper))
+
+    @property
     def needs_test_teams(self) -> bool:
         return "test" in experiment_conditions(self)
 
@@ -241,6 +247,54 @@ def experiment_conditions(experiment: Experiment) -> tuple[str, ...]:
 _CURVES = ("train/team_return", "eval_ood/success", "eval_ood/snd")
 _CURVES_FIXED_TEAMS = ("train/team_return", "eval_id/success", "eval_id/snd")
 
+# Paper Table 1 (tab:success_rates): ID success, OOD success, OOD SND per algorithm, task and architecture; ± over
+# seeds (QMIX and MAPPO 10, DAgger 3).
+_TABLE1_COLUMNS = ("ID success", "OOD success", "OOD SND")
+_PAPER_TABLE1 = {
+    ("qmix", "firefighting"): {"rnn-imp": ("0.54 ± 0.28", "0.49 ± 0.22", "0.00 ± 0.00"),
+                               "rnn-exp": ("0.97 ± 0.05", "0.56 ± 0.26", "0.15 ± 0.07"),
+                               "cash": ("0.96 ± 0.10", "0.67 ± 0.09", "0.28 ± 0.03")},
+    ("qmix", "mining"): {"rnn-imp": ("0.79 ± 0.08", "0.63 ± 0.12", "0.00 ± 0.00"),
+                         "rnn-exp": ("0.98 ± 0.03", "0.83 ± 0.15", "0.07 ± 0.00"),
+                         "cash": ("1.00 ± 0.00", "0.88 ± 0.12", "0.16 ± 0.01")},
+    ("mappo", "firefighting"): {"rnn-imp": ("0.21 ± 0.20", "0.15 ± 0.14", "0.00 ± 0.00"),
+                                "rnn-exp": ("0.71 ± 0.30", "0.43 ± 0.27", "0.64 ± 0.03"),
+                                "cash": ("0.71 ± 0.43", "0.68 ± 0.17", "0.58 ± 0.03")},
+    ("mappo", "mining"): {"rnn-imp": ("0.61 ± 0.24", "0.43 ± 0.17", "0.00 ± 0.00"),
+                          "rnn-exp": ("1.00 ± 0.00", "0.74 ± 0.11", "0.18 ± 0.03"),
+                          "cash": ("0.98 ± 0.04", "0.83 ± 0.12", "0.22 ± 0.06")},
+    ("dagger", "firefighting"): {"rnn-imp": ("0.08 ± 0.14", "0.00 ± 0.00", "0.00 ± 0.00"),
+                                 "rnn-exp": ("0.17 ± 0.14", "0.08 ± 0.14", "0.02 ± 0.00"),
+                                 "cash": ("1.00 ± 0.00", "0.92 ± 0.14", "0.08 ± 0.01")},
+    ("dagger", "mining"): {"rnn-imp": ("0.00 ± 0.00", "0.07 ± 0.08", "0.00 ± 0.00"),
+                           "rnn-exp": ("0.35 ± 0.10", "0.30 ± 0.10", "0.03 ± 0.00"),
+                           "cash": ("0.88 ± 0.11", "0.83 ± 0.10", "0.06 ± 0.00")},
+}
+
+
+def _paper_table(rows: dict, algorithm: str = "qmix") -> dict:
+    """``{(condition, task, variant): {column: "mean ± std"}}`` -> ``{(algorithm, condition, task, variant,
+    column): (m, s)}``."""
+    table = {}
+    for (condition, task, variant), columns in rows.items():
+        for column, text in columns.items():
+            mean, std = (float(part) for part in text.split("±"))
+            table[(algorithm, condition, task, variant, column)] = (mean, std)
+    return table
+
+
+def _table1_paper() -> dict:
+    """Paper Table 1 as :attr:`Experiment.paper` entries (a column's condition is its METRICS entry's)."""
+    table = {}
+    for (algorithm, task), variants in _PAPER_TABLE1.items():
+        rows: dict = {}
+        for variant, texts in variants.items():
+            for column, text in zip(_TABLE1_COLUMNS, texts):
+                rows.setdefault((METRICS[column][0], task, variant), {})[column] = text
+        table.update(_paper_table(rows, algorithm))
+    return table
+
+
 EXPERIMENTS = {
     "table1": Experiment(
         name="table1",
@@ -248,10 +302,12 @@ EXPERIMENTS = {
         algorithms=("qmix", "mappo", "dagger"),
         tasks=("firefighting", "mining"),
         variants=("rnn-imp", "rnn-exp", "cash"),
-        metrics=("ID success", "OOD success", "OOD SND"),
+        metrics=_TABLE1_COLUMNS,
         curves=_CURVES,
         smoke_subset={"tasks": ("firefighting",), "variants": ("rnn-imp", "cash")},
         note="Paper Table 1.",
+        paper=_table1_paper(),
+        paper_spread="the standard deviation over its seeds (QMIX and MAPPO 10, DAgger 3)",
         # The cpu budget takes hours (docs/experiments.md): a checkpoint every 1M env steps (QMIX's replay buffer makes
         # each a few hundred MB), so an interrupted run resumes close to where it stopped.
         budgets={"cpu": {"overrides": {"run": {"checkpoint_interval": 1_000_000}}}},
@@ -306,15 +362,6 @@ EXPERIMENTS = {
     ),
 }
 
-
-def _paper_table(rows: dict) -> dict:
-    """``{(condition, task, variant): {column: "mean ± std"}}`` -> ``{(condition, task, variant, column): (m, s)}``."""
-    table = {}
-    for (condition, task, variant), columns in rows.items():
-        for column, text in columns.items():
-            mean, std = (float(part) for part in text.split("±"))
-            table[(condition, task, variant, column)] = (mean, std)
-    return table
 
 
 def _robotarium_rows(condition: str, values: dict) -> dict:

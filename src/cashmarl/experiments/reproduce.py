@@ -201,8 +201,8 @@ def _labels(spec) -> dict:
 def _paper_cells(spec, table) -> dict:
     """``{(row, column): (mean, std)}``: the paper's numbers at the table's cells (those the table has)."""
     cells = {}
-    for (condition, task, variant, column), (mean, std) in spec.paper.items():
-        record = {"algorithm": grids.ALGORITHM_LABELS[spec.paper_algorithm], "task": grids.TASK_LABELS[task],
+    for (algorithm, condition, task, variant, column), (mean, std) in spec.paper.items():
+        record = {"algorithm": grids.ALGORITHM_LABELS[algorithm], "task": grids.TASK_LABELS[task],
                   "condition": grids.CONDITIONS[condition].label, "architecture": grids.VARIANTS[variant].label,
                   "metric": column}
         key = (tuple(record[k] for k in spec.rows), tuple(record[k] for k in spec.columns))
@@ -402,14 +402,13 @@ def reproduce(
     files.append(atomic_write_text(out / f"{spec.name}_params.csv", params_csv))
 
     if spec.paper:
-        notes.append(f"The paper's numbers are {grids.ALGORITHM_LABELS[spec.paper_algorithm]}'s; its ± is the "
-                     "standard deviation over its evaluation episodes (pooled over seeds), ours over seeds: compare "
-                     "means, not spreads.")
-        ours = sorted({cell.algo for cell, _ in planned} - {spec.paper_algorithm})
+        theirs = ", ".join(grids.ALGORITHM_LABELS[a] for a in spec.paper_algorithms)
+        notes.append(f"The paper's numbers are {theirs}'s; its ± is {spec.paper_spread}, ours the standard deviation "
+                     "over our seeds.")
+        ours = sorted({cell.algo for cell, _ in planned} - set(spec.paper_algorithms))
         if ours and "algorithm" not in spec.rows + spec.columns:
-            notes.append(f"Ours are {', '.join(grids.ALGORITHM_LABELS[a] for a in ours)}'s, not "
-                         f"{grids.ALGORITHM_LABELS[spec.paper_algorithm]}'s: compare the architectures' order, not "
-                         "the values (docs/robotarium.md).")
+            notes.append(f"Ours are {', '.join(grids.ALGORITHM_LABELS[a] for a in ours)}'s, not {theirs}'s: compare "
+                         "the architectures' order, not the values (docs/robotarium.md).")
     if budget == "smoke":
         notes.append("smoke budget: tiny networks and one or two updates; the numbers only show that the pipeline works")
     reused = [name for name, action in actions.items() if action == "reused"]
