@@ -207,7 +207,7 @@ class Experiment:
     conditions: tuple[str, ...] = ()
     rows: tuple[str, ...] = ("algorithm", "architecture")
     columns: tuple[str, ...] = ("task", "metric")
-    paper: Mapping[tuple[str, str, str, str], tuple[float, float]] = dataclasses.field(default_factory=dict)
+    paper: Mapping[tuple[str, str, str, str, str], tuple[float, float]] = dataclasses.field(default_factory=dict)
     paper_spread: str = "the standard deviation over its evaluation episodes (pooled over seeds)"
     paper_params: Mapping[tuple[str, str], str] = dataclasses.field(default_factory=dict)
     budgets: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
@@ -272,7 +272,7 @@ _PAPER_TABLE1 = {
 }
 
 
-def _paper_table(rows: dict, algorithm: str = "qmix") -> dict:
+def _paper_table(rows: dict, algorithm: str) -> dict:
     """``{(condition, task, variant): {column: "mean ± std"}}`` -> ``{(algorithm, condition, task, variant,
     column): (m, s)}``."""
     table = {}
@@ -308,8 +308,9 @@ EXPERIMENTS = {
         note="Paper Table 1.",
         paper=_table1_paper(),
         paper_spread="the standard deviation over its seeds (QMIX and MAPPO 10, DAgger 3)",
-        # The cpu budget takes hours (docs/experiments.md): a checkpoint every 1M env steps (QMIX's replay buffer makes
-        # each a few hundred MB), so an interrupted run resumes close to where it stopped.
+        # The cpu budget takes hours (docs/experiments.md): a checkpoint every 1M env steps (one of QMIX RNN-IMP
+        # Firefighting's, 3 seeds with their replay buffers, is ~100 MB), so an interrupted run resumes close to where
+        # it stopped.
         budgets={"cpu": {"overrides": {"run": {"checkpoint_interval": 1_000_000}}}},
     ),
     "indv": Experiment(
@@ -431,7 +432,7 @@ EXPERIMENTS.update({
         conditions=("train",),
         rows=("task", "architecture"),
         columns=("metric",),
-        paper=_paper_table(_PAPER_SIM),
+        paper=_paper_table(_PAPER_SIM, "qmix"),
         budgets=_ROBOTARIUM_BUDGETS,
         note="Paper Table \"sim2real\", simulation columns (the real-robot columns need the Robotarium: "
              "`cashmarl export`).",
@@ -445,7 +446,7 @@ EXPERIMENTS.update({
         conditions=("battery_drain", "failure"),
         rows=("condition", "architecture"),
         columns=("task", "metric"),
-        paper=_paper_table(_PAPER_ONLINE),
+        paper=_paper_table(_PAPER_ONLINE, "qmix"),
         budgets=_ROBOTARIUM_BUDGETS,
         note="Paper Table \"online-cap\". The policies of `robotarium` (trained without changes), evaluated on the "
              "training sets with the paper's Failure / Battery Drain.",
@@ -458,7 +459,7 @@ EXPERIMENTS.update({
         conditions=("zero-shot-12",),
         rows=("condition", "architecture"),
         columns=("task", "metric"),
-        paper=_paper_table(_PAPER_12),
+        paper=_paper_table(_PAPER_12, "qmix"),
         budgets={"cpu": {**_ROBOTARIUM_BUDGETS["cpu"], "episodes": 32},
                  "paper": {**_ROBOTARIUM_BUDGETS["paper"], "episodes": 17}},
         note="Paper Table \"marbler-scale\". The policies of `robotarium` on 12-robot teams (doubled material / "
