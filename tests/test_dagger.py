@@ -328,3 +328,31 @@ def test_every_architecture_runs_an_iteration(architecture):
     assert int(state.iteration) == 1
     caps = np.asarray(state.buffer.experience.inputs.capabilities[0, :32])  # initial + iteration-0 episodes
     np.testing.assert_allclose(caps, np.broadcast_to(team, caps.shape))  # collected with the seed's team only
+
+
+def test_param_ema_is_the_bias_corrected_average_of_the_gradient_steps_and_is_the_policy():
+    """With ``param_ema=d`` and one gradient step per iteration, after two iterations the policy's parameters are
+    the bias-corrected EMA of the two steps' parameters, (d·p1 + p2) / (1 + d), while the live parameters are the same
+    as without averaging (iteration 1 collects with β = 1; iteration 2 with the average of one step = p1 itself)."""
+    decay = 0.7
+    plain = engine.build_algorithm(_tiny_config(iterations=2, updates_per_iteration=1))
+    averaged = engine.build_algorithm(_tiny_config(iterations=2, updates_per_iteration=1, param_ema=decay))
+    key = jax.random.PRNGKey(3)
+    plain_states, averaged_states = [plain.init(key, 0)], [averaged.init(key, 0)]
+    for _ in range(2):
+        plain_states.append(jax.jit(plain.update)(plain_states[-1])[0])
+        averaged_states.append(jax.jit(averaged.update)(averaged_states[-1])[0])
+    p1, p2 = (jax.tree.leaves(s.params) for s in plain_states[1:])
+    params_of, _ = averaged.policy()
+    for got, live, a, b in zip(jax.tree.leaves(params_of(averaged_states[2])),
+                               jax.tree.leaves(averaged_states[2].params), p1, p2):
+        np.testing.assert_allclose(live, b, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(got, (decay * np.asarray(a) + np.asarray(b)) / (1 + decay), rtol=1e-4, atol=1e-6)
+    assert not np.allclose(jax.tree.leaves(params_of(averaged_states[2]))[0], p2[0])  # the average is not p2
+    assert plain.policy()[0](plain_states[2]) is plain_states[2].params  # off: the last parameters
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, 1.5])
+def test_param_ema_outside_zero_one_is_a_one_line_error(bad):
+    with pytest.raises(ValueError, match=r"algorithm.param_ema must be in \[0, 1\).*" + str(bad)):
+        engine.build_algorithm(_tiny_config(param_ema=bad))

@@ -83,6 +83,25 @@ def test_second_call_reuses_the_finished_run(one_cell):
     assert (out / "evals" / f"{cell.name}.json").stat().st_mtime_ns == eval_before  # cached evaluation
 
 
+def test_cells_trained_by_other_code_are_named_in_the_report(one_cell, tmp_path):
+    """Each run records the commit that finished it; a report that reuses a cell another commit trained says so
+    (and says nothing while every cell is the reporting code's own)."""
+    from cashmarl.io import source_revision
+
+    out, cell, _ = one_cell
+    final = json.loads((out / "runs" / cell.name / "final_eval.json").read_text())
+    assert final["revision"] == source_revision()
+    planned = [(cell, None)]
+    assert reproduce._revision_notes(out, planned) == []
+    copy = tmp_path / "runs" / cell.name
+    copy.mkdir(parents=True)
+    (copy / "final_eval.json").write_text(json.dumps({**final, "revision": "abc1234"}))
+    assert reproduce._revision_notes(tmp_path, planned) == [f"cells trained by abc1234: {cell.name}"]
+    (copy / "final_eval.json").write_text(json.dumps({k: v for k, v in final.items() if k != "revision"}))
+    assert reproduce._revision_notes(tmp_path, planned) == [
+        f"cells trained by an unrecorded commit (before revisions were recorded): {cell.name}"]
+
+
 def test_a_run_of_another_config_is_refused(one_cell, capsys):
     out, _, _ = one_cell
     before = sorted(p.name for p in out.rglob("*"))

@@ -83,6 +83,10 @@ class DAggerConfig:
     lr_linear_decay: bool = False
     """Decay the learning rate linearly from ``lr`` to 0 over all ``iterations x updates_per_iteration`` gradient
     steps (QMIX's ``lr_linear_decay``); False = constant, the paper's."""
+    param_ema: float = 0.0
+    """Decay of an exponential moving average of the parameters over gradient steps (``optax.ema``, bias-corrected);
+    the average is the policy that collects, is evaluated, selected and kept. 0 = off (the paper's: the last
+    parameters). E.g. 0.99 averages over about the last 100 gradient steps."""
     adam_eps: float = 1e-3
     """AdamW epsilon (paper 0.001)."""
     weight_decay: float = 0.0
@@ -275,6 +279,8 @@ def check_config(config: DAggerConfig) -> None:
             raise ValueError(f"algorithm.{name} must be > 0, got {getattr(config, name)}")
     if config.weight_decay < 0:
         raise ValueError(f"algorithm.weight_decay must be >= 0, got {config.weight_decay}")
+    if not 0.0 <= config.param_ema < 1.0:
+        raise ValueError(f"algorithm.param_ema must be in [0, 1) (0 = off), got {config.param_ema}")
     if config.batch_size > config.buffer_size:
         raise ValueError(
             f"algorithm.batch_size={config.batch_size} exceeds algorithm.buffer_size={config.buffer_size}"
@@ -299,6 +305,7 @@ class DAggerState:
       iteration: int32, DAgger iterations completed (selects β).
       key: PRNG key of the training stream.
       team: ``[N, m]`` the seed's fixed team (``task.team_sampling="fixed-per-seed"``), else None.
+      average: with ``algorithm.param_ema > 0``, ``(averaged parameters, optax.ema state)``; else None.
     """
 
     params: Any
@@ -307,6 +314,7 @@ class DAggerState:
     iteration: jax.Array
     key: jax.Array
     team: Any = None
+    average: Any = None
 
 
 class DAgger:
@@ -350,6 +358,7 @@ class DAgger:
         self.optimizer = optim.clipped(
             optax.adamw(learning_rate, eps=algo.adam_eps, weight_decay=algo.weight_decay), algo.max_grad_norm
         )
+        self.averager = optax.ema(algo.param_ema, debias=True) if algo.param_ema > 0 else None
         self.greedy = rollout.greedy_policy(self.agent_network)
         self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, config.run.eval_episodes,
                                                         validation_env=rollout.validation_env(config.task))
@@ -373,8 +382,15 @@ class DAgger:
         key_params, key_data, key_train = jax.random.split(key, 3)
         params = self.agent_network.init(key_params)  # outside vmap: orthogonal inits use QR (docs/architecture.md)
         buffer = _initial_buffer(self.env, self.expert, self.algo, key_data, team)
+        average = None if self.averager is None else (params, self.averager.init(params))
         return DAggerState(params=params, opt_state=self.optimizer.init(params), buffer=buffer,
-                           iteration=jnp.zeros((), jnp.int32), key=key_train, team=team)
+                           iteration=jnp.zeros((), jnp.int32), key=key_train, team=team, average=average)
+
+    @staticmethod
+    def acting_params(state: DAggerState):
+        """The parameters of the policy (collection, evaluation, the kept policy): the average with
+        ``algorithm.param_ema > 0``, else the last parameters."""
+        return state.params if state.average is None else state.average[0]
 
     def team(self, state: DAggerState):
         """The seed's fixed training team ``[N, m]`` (``task.team_sampling="fixed-per-seed"``), else None."""
@@ -385,19 +401,23 @@ class DAgger:
         config = self.algo
         key, key_collect, key_train = jax.random.split(state.key, 3)
         beta = beta_at(config, state.iteration)
-        trajectories, stats = self._collect(state.params, beta, key_collect, self.rounds_per_iteration,
+        trajectories, stats = self._collect(self.acting_params(state), beta, key_collect, self.rounds_per_iteration,
                                             self.learner_acts, state.team)
         buffer = self.buffer.add(state.buffer, trajectories)
 
         def gradient_step(carry, step_key):
-            params, opt_state = carry
+            params, opt_state, average = carry
             batch = self.buffer.sample(buffer, step_key).experience
             (loss, accuracy), grads = jax.value_and_grad(self.loss, has_aux=True)(params, batch)
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), (loss, accuracy)
+            params = optax.apply_updates(params, updates)
+            if average is not None:  # optax.ema of the parameter sequence: returns the bias-corrected average
+                average = self.averager.update(params, average[1])
+            return (params, opt_state, average), (loss, accuracy)
 
-        (params, opt_state), (losses, accuracies) = jax.lax.scan(
-            gradient_step, (state.params, state.opt_state), jax.random.split(key_train, config.updates_per_iteration)
+        (params, opt_state, average), (losses, accuracies) = jax.lax.scan(
+            gradient_step, (state.params, state.opt_state, state.average),
+            jax.random.split(key_train, config.updates_per_iteration)
         )
         metrics = {
             "beta": beta,
@@ -410,16 +430,16 @@ class DAgger:
             "buffer_episodes": jnp.where(buffer.is_full, config.buffer_size, buffer.current_index).astype(jnp.float32),
         }
         new_state = state.replace(params=params, opt_state=opt_state, buffer=buffer, iteration=state.iteration + 1,
-                                  key=key)
+                                  key=key, average=average)
         return new_state, metrics
 
     def evaluate(self, state: DAggerState, key):
         """Greedy (argmax) evaluation on the training (ID) and test (OOD) teams."""
-        return self._evaluate(state.params, key, state.team)
+        return self._evaluate(self.acting_params(state), key, state.team)
 
     def policy(self):
-        """``(params_of(train_state), greedy Policy)``."""
-        return (lambda state: state.params), self.greedy
+        """``(params_of(train_state), greedy Policy)``: the averaged parameters with ``algorithm.param_ema > 0``."""
+        return self.acting_params, self.greedy
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))

@@ -265,6 +265,23 @@ def ordering_notes(spec, table) -> list[str]:
     return notes
 
 
+def _revision_notes(out: Path, planned) -> list[str]:
+    """Which code finished each cell's run (``final_eval.json``'s ``revision``), unless it is the code writing the
+    report: a report resumed over several sittings may reuse cells that older commits trained."""
+    by_revision: dict[str, list[str]] = {}
+    for cell, _ in planned:
+        try:
+            final = json.loads((out / "runs" / cell.name / "final_eval.json").read_text())
+        except (OSError, ValueError):
+            final = {}
+        revision = final.get("revision") if isinstance(final, dict) else None
+        by_revision.setdefault(revision or "an unrecorded commit (before revisions were recorded)", []).append(
+            cell.name)
+    if list(by_revision) == [source_revision()]:
+        return []  # the header's "written by" names it
+    return [f"cells trained by {revision}: {', '.join(names)}" for revision, names in by_revision.items()]
+
+
 def _markdown_report(spec, budget, planned, table, reference, ordering, params_rows, notes, files) -> str:
     from cashmarl.evaluation.stats import table_to_markdown
 
@@ -414,6 +431,7 @@ def reproduce(
     reused = [name for name, action in actions.items() if action == "reused"]
     if reused:
         notes.append(f"reused finished runs: {', '.join(reused)}")
+    notes.extend(_revision_notes(out, planned))
     csv_path = atomic_write_text(out / f"{spec.name}.csv", stats.table_to_csv(table, reference=reference))
     md_path = out / f"{spec.name}.md"
     files = [md_path, csv_path] + files

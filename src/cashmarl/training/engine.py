@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cashmarl.io import atomic_write_text
+from cashmarl.io import atomic_write_text, source_revision
 from cashmarl.training import config as config_lib
 from cashmarl.training import rundir as rundir_lib
 from cashmarl.training import seeding
@@ -563,6 +563,7 @@ def _final_eval(config, training: _Training, updates_done: int, evaluation: dict
         "reached_stop_at": end.reached_target if rc.stop_metric else None,
         "hit_time_limit": end.hit_time_limit,
         "wall_s": time.perf_counter() - training.start_time,
+        "revision": source_revision(),  # the code that finished the run (reproduce reports name it per cell)
         "metrics": _summary(training.reported_evaluation(evaluation)),
     } | ({} if training.selection is None else {
         "select_metric": rc.select_metric,
