@@ -67,8 +67,8 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for name, overrides in variants:
-        timesteps = int(args.timesteps) if args.timesteps is not None else C.build_config(
-            args.algo, args.task, args.arch, overrides=overrides, preset_name=args.preset).run.total_timesteps
+        preset = C.build_config(args.algo, args.task, args.arch, overrides=overrides, preset_name=args.preset)
+        timesteps = int(args.timesteps) if args.timesteps is not None else preset.run.total_timesteps
         run = {"total_timesteps": timesteps, "num_seeds": args.seeds, "seeds_per_program": args.seeds,
                "seed": args.first_seed, "eval_interval": max(1, timesteps // args.evals),
                "eval_episodes": args.eval_episodes, "checkpoint_interval": 0, "progress": False,
@@ -80,8 +80,7 @@ def main(argv=None) -> int:
             task["validation_teams"] = str(selection_file)
             run["select_metric"] = args.select
         base = {"task": task, "run": run}
-        config = C.build_config(args.algo, args.task, args.arch, overrides=C.deep_merge(base, overrides),
-                                preset_name=args.preset)
+        config = C.apply_overrides(preset, C.deep_merge(base, overrides))  # the variant's own keys win
         start = time.perf_counter()
         result = engine.train_from_config(config, run_dir=out.parent / f"{args.algo}-{args.task}-{args.arch}-{name}",
                                           overwrite=True)
