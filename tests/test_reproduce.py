@@ -91,7 +91,7 @@ def test_cells_trained_by_other_code_are_named_in_the_report(one_cell, tmp_path)
     out, cell, _ = one_cell
     final = json.loads((out / "runs" / cell.name / "final_eval.json").read_text())
     assert final["revision"] == source_revision()
-    planned = [(cell, None)]
+    planned = [(cell, grids.train_config(cell, "smoke"))]
     assert reproduce._revision_notes(out, planned) == []
     copy = tmp_path / "runs" / cell.name
     copy.mkdir(parents=True)

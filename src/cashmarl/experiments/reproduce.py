@@ -268,13 +268,12 @@ def ordering_notes(spec, table) -> list[str]:
 def _revision_notes(out: Path, planned) -> list[str]:
     """Which code finished each cell's run (``final_eval.json``'s ``revision``), unless it is the code writing the
     report: a report resumed over several sittings may reuse cells that older commits trained."""
+    from cashmarl.training import engine, rundir as rundir_lib
+
     by_revision: dict[str, list[str]] = {}
-    for cell, _ in planned:
-        try:
-            final = json.loads((out / "runs" / cell.name / "final_eval.json").read_text())
-        except (OSError, ValueError):
-            final = {}
-        revision = final.get("revision") if isinstance(final, dict) else None
+    for cell, config in planned:
+        final = engine.finished_eval(rundir_lib.RunDir(out / "runs" / cell.name), config) or {}
+        revision = final.get("revision")
         by_revision.setdefault(revision or "an unrecorded commit (before revisions were recorded)", []).append(
             cell.name)
     if list(by_revision) == [source_revision()]:
