@@ -102,6 +102,29 @@ def test_cells_trained_by_other_code_are_named_in_the_report(one_cell, tmp_path)
         f"cells trained by an unrecorded commit (before revisions were recorded): {cell.name}"]
 
 
+def test_finished_only_reports_the_finished_cells_and_names_the_others(one_cell, tmp_path, capsys):
+    """``--finished-only`` trains nothing: the report holds the finished cell, names every unfinished one, and
+    creates no run folder for them; with no finished cell it is a one-line error that writes nothing."""
+    out, cell, _ = one_cell
+    before = sorted(p.relative_to(out).as_posix() for p in (out / "runs").iterdir())
+    partial = reproduce.reproduce("table1", "smoke", out, algorithms=["qmix"], finished_only=True, log=lambda m: None)
+    assert partial.actions == {cell.name: "reused"}
+    assert sorted(p.relative_to(out).as_posix() for p in (out / "runs").iterdir()) == before
+    others = [c.name for c in grids.select_cells(grids.get_experiment("table1"), "smoke", algorithms=["qmix"])
+              if c.name != cell.name]
+    assert others  # the smoke grid of QMIX has more cells than the one trained
+    report = (out / "table1.md").read_text()
+    assert f"1 of {len(others) + 1} cells have finished" in report
+    assert all(name in report for name in others)
+    assert {r["architecture"] for r in partial.records} == {cell.variant.label}
+
+    empty = tmp_path / "empty"
+    assert _reproduce(["table1", "--budget", "smoke", "--out", str(empty), "--algos", "qmix", "--finished-only"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no cell of table1" in err, err
+    assert not empty.exists()
+
+
 def test_a_run_of_another_config_is_refused(one_cell, capsys):
     out, _, _ = one_cell
     before = sorted(p.name for p in out.rglob("*"))

@@ -224,6 +224,8 @@ def _add_reproduce_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", default=None, help="comma-separated subset of its tasks")
     parser.add_argument("--architectures", default=None, help="comma-separated subset of its architectures")
     parser.add_argument("--seeds", type=_positive_int, default=None, help="seeds per configuration (default: budget's)")
+    parser.add_argument("--finished-only", action="store_true",
+                        help="train nothing: report the cells whose runs have finished and name the others")
 
 
 @subcommand("reproduce", "run a paper experiment end to end (train, evaluate, tables, curves)",
@@ -233,7 +235,8 @@ def run_reproduce(args) -> int:
 
     try:
         result = reproduce(args.experiment, args.budget, args.out, algorithms=_list(args.algos),
-                           tasks=_list(args.tasks), variants=_list(args.architectures), seeds=args.seeds)
+                           tasks=_list(args.tasks), variants=_list(args.architectures), seeds=args.seeds,
+                           finished_only=args.finished_only)
     except errors.USER_ERRORS as error:
         return _fail(args, error)
     for path in result.files:

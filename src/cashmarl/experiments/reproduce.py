@@ -86,10 +86,17 @@ def prepare(experiment: str, budget: str, out, *, algorithms=None, tasks=None, v
     return spec, planned, out
 
 
+def _finished(config, run_dir: Path) -> bool:
+    """Whether ``run_dir`` holds a run that trained ``config``'s whole budget (``engine.finished_eval``)."""
+    from cashmarl.training import engine, rundir as rundir_lib
+
+    return engine.finished_eval(rundir_lib.RunDir(run_dir), config) is not None
+
+
 def _train_or_reuse(cell, config, run_dir: Path, log) -> str:
     from cashmarl.training import engine
 
-    if (run_dir / "final_eval.json").exists():
+    if _finished(config, run_dir):
         log(f"{cell.name}: finished run found, reusing it")
         return "reused"
     if (run_dir / "config.yaml").exists():
@@ -328,19 +335,28 @@ def reproduce(
     tasks=None,
     variants=None,
     seeds: int | None = None,
+    finished_only: bool = False,
     log: Callable[[str], None] | None = None,
 ) -> ReproduceResult:
     """Runs (or reuses) every cell of ``experiment`` under ``budget`` into ``out`` and writes the report.
 
     ``algorithms``/``tasks``/``variants`` select part of the grid (names as in :mod:`~cashmarl.experiments.grids`);
-    ``seeds`` overrides the budget's number of seeds. Raises a one-line ValueError for bad arguments (nothing is
-    written then).
+    ``seeds`` overrides the budget's number of seeds. ``finished_only`` trains nothing: the report covers the cells
+    whose runs have finished (evaluating any not yet evaluated) and names the others, e.g. to publish a long run's
+    progress while it goes on. Raises a one-line ValueError for bad arguments (nothing is written then).
     """
     from cashmarl.evaluation import plots, stats
 
     log = log or _log_default
     spec, planned, out = prepare(experiment, budget, out, algorithms=algorithms, tasks=tasks, variants=variants,
                                  seeds=seeds)
+    grid_size, unfinished = len(planned), []
+    if finished_only:
+        unfinished = [cell.name for cell, config in planned if not _finished(config, out / "runs" / cell.name)]
+        planned = [(cell, config) for cell, config in planned if cell.name not in unfinished]
+        if not planned:
+            raise ValueError(f"--finished-only: no cell of {spec.name} under budget {budget!r} has finished in "
+                             f"{str(out)!r}; run without --finished-only to train them")
     episodes = grids.eval_episodes(budget, spec)
     conditions = grids.experiment_conditions(spec)
     (out / "runs").mkdir(parents=True, exist_ok=True)
@@ -427,6 +443,9 @@ def reproduce(
                          "the architectures' order, not the values (docs/robotarium.md).")
     if budget == "smoke":
         notes.append("smoke budget: tiny networks and one or two updates; the numbers only show that the pipeline works")
+    if unfinished:
+        notes.insert(0, f"partial report (--finished-only): {len(planned)} of {grid_size} cells have finished; not "
+                        f"yet finished: {', '.join(unfinished)}")
     reused = [name for name, action in actions.items() if action == "reused"]
     if reused:
         notes.append(f"reused finished runs: {', '.join(reused)}")
