@@ -102,6 +102,22 @@ def test_cells_trained_by_other_code_are_named_in_the_report(one_cell, tmp_path)
         f"cells trained by an unrecorded commit (before revisions were recorded): {cell.name}"]
 
 
+def test_a_run_with_an_unreadable_final_eval_is_resumed_not_reused(one_cell, tmp_path):
+    """Reuse needs a final evaluation of the whole budget (``engine.finished_eval``): a damaged ``final_eval.json``
+    makes the cell resume from its newest checkpoint, which rewrites it."""
+    import shutil
+
+    out, cell, _ = one_cell
+    copy = tmp_path / "runs" / cell.name
+    shutil.copytree(out / "runs" / cell.name, copy)
+    (copy / "final_eval.json").write_text("{")
+    again = reproduce.reproduce("table1", "smoke", tmp_path, algorithms=["qmix"], variants=["cash"],
+                                log=lambda m: None)
+    assert again.actions == {cell.name: "resumed"}
+    assert json.loads((copy / "final_eval.json").read_text())["env_steps"] == \
+        grids.train_config(cell, "smoke").run.total_timesteps
+
+
 def test_finished_only_reports_the_finished_cells_and_names_the_others(one_cell, tmp_path, capsys):
     """``--finished-only`` trains nothing: the report holds the finished cell, names every unfinished one, and
     creates no run folder for them; with no finished cell it is a one-line error that writes nothing."""

@@ -86,11 +86,16 @@ def prepare(experiment: str, budget: str, out, *, algorithms=None, tasks=None, v
     return spec, planned, out
 
 
-def _finished(config, run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a run that trained ``config``'s whole budget (``engine.finished_eval``)."""
+def _final_eval(config, run_dir: Path) -> dict | None:
+    """``run_dir``'s ``final_eval.json`` if it holds a run that trained ``config``'s whole budget, else None
+    (``engine.finished_eval``)."""
     from cashmarl.training import engine, rundir as rundir_lib
 
-    return engine.finished_eval(rundir_lib.RunDir(run_dir), config) is not None
+    return engine.finished_eval(rundir_lib.RunDir(run_dir), config)
+
+
+def _finished(config, run_dir: Path) -> bool:
+    return _final_eval(config, run_dir) is not None
 
 
 def _train_or_reuse(cell, config, run_dir: Path, log) -> str:
@@ -275,11 +280,9 @@ def ordering_notes(spec, table) -> list[str]:
 def _revision_notes(out: Path, planned) -> list[str]:
     """Which code finished each cell's run (``final_eval.json``'s ``revision``), unless it is the code writing the
     report: a report resumed over several sittings may reuse cells that older commits trained."""
-    from cashmarl.training import engine, rundir as rundir_lib
-
     by_revision: dict[str, list[str]] = {}
     for cell, config in planned:
-        final = engine.finished_eval(rundir_lib.RunDir(out / "runs" / cell.name), config) or {}
+        final = _final_eval(config, out / "runs" / cell.name) or {}
         revision = final.get("revision")
         by_revision.setdefault(revision or "an unrecorded commit (before revisions were recorded)", []).append(
             cell.name)
@@ -352,8 +355,9 @@ def reproduce(
                                  seeds=seeds)
     grid_size, unfinished = len(planned), []
     if finished_only:
-        unfinished = [cell.name for cell, config in planned if not _finished(config, out / "runs" / cell.name)]
-        planned = [(cell, config) for cell, config in planned if cell.name not in unfinished]
+        finished = [_finished(config, out / "runs" / cell.name) for cell, config in planned]
+        unfinished = [cell.name for (cell, _), done in zip(planned, finished) if not done]
+        planned = [entry for entry, done in zip(planned, finished) if done]
         if not planned:
             raise ValueError(f"--finished-only: no cell of {spec.name} under budget {budget!r} has finished in "
                              f"{str(out)!r}; run without --finished-only to train them")
