@@ -67,8 +67,11 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for name, overrides in variants:
-        preset = C.build_config(args.algo, args.task, args.arch, overrides=overrides, preset_name=args.preset)
-        timesteps = int(args.timesteps) if args.timesteps is not None else preset.run.total_timesteps
+        # --timesteps goes in before validation: DAgger checks the budget against the (overridden) iteration size.
+        budget = {} if args.timesteps is None else {"run": {"total_timesteps": int(args.timesteps)}}
+        preset = C.build_config(args.algo, args.task, args.arch, overrides=C.deep_merge(budget, overrides),
+                                preset_name=args.preset)
+        timesteps = preset.run.total_timesteps
         run = {"total_timesteps": timesteps, "num_seeds": args.seeds, "seeds_per_program": args.seeds,
                "seed": args.first_seed, "eval_interval": max(1, timesteps // args.evals),
                "eval_episodes": args.eval_episodes, "checkpoint_interval": 0, "progress": False,
