@@ -68,7 +68,9 @@ def test_firefighting_expert_sends_enough_water_to_each_fire():
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize(
     "name,teams,threshold",
-    [("firefighting", "train-reference", 0.95), ("mining", "train", 0.95)],
+    # train-feasible: the whole pool's teams that team_is_feasible admits; the expert must then succeed everywhere
+    # (on the whole pool it succeeds on about half, docs/tasks.md).
+    [("firefighting", "train-reference", 0.95), ("firefighting", "train-feasible", 0.95), ("mining", "train", 0.95)],
 )
 def test_expert_success_on_fixed_seeds(name, teams, threshold):
     env = cashmarl.make(name, teams=teams)

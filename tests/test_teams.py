@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from cashmarl.tasks import teams as T
+from cashmarl.tasks.firefighting import Firefighting
 
 PAPER = Path(__file__).resolve().parents[1].parent / "shared" / "paper" / "000_e254112748231937.txt"
 
@@ -97,6 +99,48 @@ def test_split_aliases_and_reference_split():
     assert ref.team_size == 3 and ref.split == "train-reference"
     ref12 = T.builtin_teams("firefighting", "train-reference", 12)
     np.testing.assert_array_equal(ref12.pool, T.builtin_teams("firefighting", "train", 12).pool[:12])
+
+
+def _covers_two_fires(water, need=0.3):
+    """Plain-Python oracle: can the robots be split into two groups of >= need water capacity each?"""
+    n = len(water)
+    return any(sum(water[i] for i in range(n) if mask >> i & 1) >= need - 1e-9
+               and sum(water[i] for i in range(n) if not mask >> i & 1) >= need - 1e-9 for mask in range(2 ** n))
+
+
+def test_train_feasible_split_is_the_pools_ordered_draws_that_can_cover_both_fires():
+    pool = T.builtin_teams("firefighting", "train").pool
+    draws = [pool[list(p)] for p in itertools.permutations(range(len(pool)), 3)]
+    expected = [d for d in draws if _covers_two_fires(d[:, 0])]
+    feasible = T.builtin_teams("firefighting", "train-feasible")
+    assert feasible.split == "train-feasible" and not feasible.is_pool
+    np.testing.assert_array_equal(feasible.teams, np.array(expected))  # same draws, same order
+    # 30 of the 60 ordered draws: {.3,.2,.1} (24 draws: robots 1/4 and 2/3 are copies) and {.3,.2,.2} (6)
+    assert len(expected) == 30 and len(draws) == 60
+    # the reference's only training team is one of them; {.2,.2,.1} (total 0.5) is not
+    assert Firefighting.team_is_feasible([[0.3, 1], [0.2, 2], [0.1, 3]])
+    assert not Firefighting.team_is_feasible([[0.2, 2], [0.2, 2], [0.1, 3]])
+    # the 12-robot fires are stronger (U(0.3, 0.4)): the rule follows the team size, and the options
+    assert not Firefighting.team_is_feasible([[0.06, 1]] * 12)  # 0.36 per fire < 0.4
+    assert Firefighting.team_is_feasible([[0.06, 1]] * 12, fire_radius_range=(0.2, 0.3))
+    assert Firefighting.team_is_feasible([[0.07, 1]] * 12)  # 0.42 per fire
+    assert Firefighting.team_is_feasible([[0.2, 1], [0.1, 1], [0.1, 1]], fire_radius_range=(0.1, 0.2))
+    assert not Firefighting.team_is_feasible([[0.3, 1], [0.2, 2], [0.1, 3]], num_fires=3)
+
+
+def test_train_feasible_split_errors_are_one_line():
+    with pytest.raises(ValueError, match="task 'mining' defines no team_is_feasible rule"):
+        T.builtin_teams("mining", "train-feasible")
+    with pytest.raises(ValueError, match=r"a pool of 24 robots has [\d,]+ ordered teams of 12, more than the 100,000"):
+        T.builtin_teams("firefighting", "train-feasible", 12)
+
+
+def test_select_keeps_explicit_teams_in_order_and_rejects_an_empty_result():
+    teams = T.builtin_teams("mining", "train")
+    kept = teams.select(lambda team: team[0, 0] >= 0.1)
+    np.testing.assert_array_equal(kept.teams, teams.teams[teams.teams[:, 0, 0] >= 0.1])
+    with pytest.raises(ValueError, match="no team of the 10 passes the selection"):
+        teams.select(lambda team: False)
 
 
 def test_builtin_files_are_package_data():

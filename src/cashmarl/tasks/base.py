@@ -52,6 +52,10 @@ class CapabilityEnv:
       degradable_capabilities: the capability names the paper's online changes (Failure, Battery Drain;
         :mod:`cashmarl.tasks.capability_changes`) weaken; ``()`` = none declared.
       battery_drain_rate: Battery Drain's per-step factor on them (None = none declared).
+
+    A task may also define the classmethod ``team_is_feasible(capabilities [N, m]) -> bool``: whether a team can
+    succeed in every episode the task's default options draw for its size. It gives the ``train-feasible`` split
+    (:func:`cashmarl.tasks.teams.builtin_teams`); a task without it has no such split.
     """
 
     name: str = "capability_env"

@@ -9,8 +9,11 @@ References:
 
 from __future__ import annotations
 
+import itertools
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from cashmarl.tasks import mpe
@@ -109,6 +112,20 @@ class Firefighting(CapabilityEnv):
     # only; ours (docs/deviations.md): a failing or draining robot's pump and drive both weaken, 0.99 per step.
     degradable_capabilities = ("water_capacity", "acceleration")
     battery_drain_rate = 0.99
+
+    @classmethod
+    def team_is_feasible(cls, capabilities, num_fires: int = 2, fire_radius_range=None) -> bool:
+        """Whether the team ``capabilities [N, m]`` covers every fire of every draw: some robot→fire assignment gives
+        each of the ``num_fires`` fires a total water capacity of at least the top of ``fire_radius_range`` (default:
+        the env's for N robots). With 2 fires of U(0.2, 0.3), capacities {0.3, 0.2, 0.1} can, {0.2, 0.2, 0.1} cannot.
+        """
+        water = np.asarray(capabilities, np.float64)[:, WATER_CAPACITY]
+        if fire_radius_range is None:
+            fire_radius_range = _FIRE_RADIUS_BY_TEAM_SIZE.get(water.shape[0], _DEFAULT_FIRE_RADIUS)
+        need = float(fire_radius_range[1]) - 1e-9  # table decimals: 0.2 + 0.1 covers 0.3
+        assignments = np.array(list(itertools.product(range(num_fires), repeat=water.shape[0])))  # [L^N, N]
+        totals = np.stack([(assignments == fire) @ water for fire in range(num_fires)], axis=-1)  # [L^N, L]
+        return bool(np.any(np.all(totals >= need, axis=-1)))
 
     def __init__(
         self,

@@ -230,7 +230,8 @@ def make(name: str, teams="train", **options):
     Args:
       name: a registered task, e.g. ``"firefighting"`` or ``"mining"``.
       teams: ``"train"`` / ``"test"`` (the task's built-in tables for the team size; also ``"train-reference"``,
-        the reference code's training distribution), a path to a team file (``.yaml``/``.yml``/``.json``), a mapping
+        the reference code's training distribution, ``"train-feasible"``, the training teams that can succeed in
+        every episode, and ``"validation"``), a path to a team file (``.yaml``/``.yml``/``.json``), a mapping
         with a team file's fields, or a :class:`~cashmarl.tasks.teams.TeamSet`.
       **options: ``num_agents`` (default: the task's default size, or the team set's), ``neighbours`` (k-NN
         observation; ``num_agents=12, neighbours=3`` is the paper's 12-robot variant) and any keyword of the task

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.resources
+import itertools
 import json
 import math
 import os
@@ -75,6 +76,9 @@ SPLITS: dict[str, str] = {
     "ood": "test",
     "out-of-distribution": "test",
     "train-reference": "train-reference",
+    # The training teams that can succeed in every episode (the task's `team_is_feasible`; Firefighting only): of
+    # the whole pool's 3-robot teams, the half that can cover two fires of any strength drawn.
+    "train-feasible": "train-feasible",
     # Fresh draws of the test-team generator (cashmarl.tasks.generators), for choosing hyperparameters without
     # looking at the paper's test table; 3-robot Firefighting and 4-robot Mining only.
     "validation": "validation",
@@ -83,6 +87,7 @@ SPLITS: dict[str, str] = {
 _FILE_KEYS = ("task", "split", "description", "capabilities", "team_size", "pool", "teams")
 _EXTENSIONS = (".yaml", ".yml", ".json")
 _CANDIDATES_PER_SEED = 100  # per_seed_teams: redraws per seed to find a team no other seed has
+_MAX_ORDERED_DRAWS = 100_000  # TeamSet.select: ordered teams a pool may expand to
 
 
 def _fail(where: str, message: str) -> ValueError:
@@ -206,6 +211,31 @@ class TeamSet:
         if self.pool is not None:
             return jnp.asarray(self.pool, jnp.float32)[index]
         return jnp.asarray(self.teams, jnp.float32)[index]
+
+    def select(self, keep, *, split: str | None = None, description: str = "",
+               max_draws: int = _MAX_ORDERED_DRAWS) -> TeamSet:
+        """The teams of this set for which ``keep(team [N, m] float64) -> bool`` holds, as explicit teams.
+
+        A pool becomes every ordered draw of ``N`` of its robots (``P! / (P - N)!`` of them, duplicate robots counted
+        as drawn), so that sampling the result uniformly equals sampling the pool and keeping what passes. Explicit
+        teams keep their order. One-line ValueError if the pool has more than ``max_draws`` ordered draws or no team
+        passes.
+        """
+        if self.pool is not None:
+            count = math.perm(self.pool.shape[0], self.team_size)
+            if count > max_draws:
+                raise _fail(self.source, f"a pool of {self.pool.shape[0]} robots has {count:,} ordered teams of "
+                            f"{self.team_size}, more than the {max_draws:,} select() enumerates; give explicit teams")
+            candidates = self.pool[np.array(list(itertools.permutations(range(self.pool.shape[0]),
+                                                                         self.team_size)))]
+        else:
+            candidates = self.teams
+        kept = np.array([bool(keep(team)) for team in candidates], bool)
+        if not kept.any():
+            raise _fail(self.source, f"no team of the {len(candidates)} passes the selection")
+        return TeamSet(self.task, self.capability_names, self.team_size, None, candidates[kept],
+                       split=split if split is not None else self.split,
+                       description=description or self.description, source=f"{self.source} (selected)")
 
     def enumerate(self) -> jnp.ndarray:
         """All explicit teams ``[T, N, m]`` float32, in table order (for deterministic evaluation)."""
@@ -528,7 +558,7 @@ def builtin_team_file(task: str, split: str, num_agents: int | None = None):
     num_agents = _check_task_and_size(task, num_agents)
     if not isinstance(split, str) or split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; allowed: {', '.join(SPLITS)}")
-    stored = "train" if SPLITS[split] == "train-reference" else SPLITS[split]
+    stored = "train" if SPLITS[split] in ("train-reference", "train-feasible") else SPLITS[split]
     tables = _task_entry(task).teams[num_agents]
     if stored not in tables:
         having = [f"{t} ({n})" for t in CAPABILITY_NAMES for n, splits in _task_entry(t).teams.items()
@@ -561,6 +591,13 @@ def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamS
                           source=f"{teamset.source} (train-reference)")
     elif SPLITS[split] == "train-reference":
         teamset = dataclasses.replace(teamset, split="train-reference")
+    elif SPLITS[split] == "train-feasible":
+        feasible = getattr(_task_entry(task).env_class, "team_is_feasible", None)
+        if feasible is None:
+            raise ValueError(f"task {task!r} defines no team_is_feasible rule, so it has no 'train-feasible' split; "
+                             "use 'train' or a team file")
+        teamset = teamset.select(feasible, split="train-feasible",
+                                 description="the training teams that can succeed in every episode (team_is_feasible)")
     return teamset
 
 
