@@ -31,6 +31,11 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         widths = (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim, rnn, cpu.algorithm.updates_per_iteration)
         assert widths == ((128, 64, 256, 50) if task == "mining" else (32, 16, 64, 100))
         assert paper.network.hidden_dim == 2048 and paper.algorithm.updates_per_iteration == 100
+    # Firefighting's cpu presets train on the teams that can cover both fires (learning.md F3, DF2); paper: the pool
+    assert paper.task.train_teams == "train"
+    assert cpu.task.train_teams == ("train-feasible" if task == "firefighting" else "train")
+    fixed = build_config(algo, task, "rnn-id", preset_name="cpu").task  # still one fixed team per seed, from them
+    assert fixed.team_sampling == "fixed-per-seed" and fixed.train_teams == cpu.task.train_teams
 
 
 def test_quickstart_is_the_dagger_cpu_preset_on_mining_and_mappo_on_request():

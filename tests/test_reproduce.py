@@ -148,6 +148,7 @@ def test_a_run_of_another_config_is_refused(one_cell, capsys):
                        "cash", "--seeds", "3"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "different config" in err
+    assert "(run.num_seeds: 2 there, 3 now;" in err, err  # it names the field that differs
     assert sorted(p.name for p in out.rglob("*")) == before
 
 

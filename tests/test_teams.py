@@ -129,10 +129,27 @@ def test_train_feasible_split_is_the_pools_ordered_draws_that_can_cover_both_fir
 
 
 def test_train_feasible_split_errors_are_one_line():
-    with pytest.raises(ValueError, match="task 'mining' defines no team_is_feasible rule"):
+    with pytest.raises(ValueError, match="task 'mining' defines no feasible_teams rule"):
         T.builtin_teams("mining", "train-feasible")
+    pool12 = T.builtin_teams("firefighting", "train", 12)
     with pytest.raises(ValueError, match=r"a pool of 24 robots has [\d,]+ ordered teams of 12, more than the 100,000"):
-        T.builtin_teams("firefighting", "train-feasible", 12)
+        pool12.select(lambda team: True)
+
+
+def test_train_feasible_keeps_a_pool_whose_weakest_team_is_feasible():
+    """Feasibility grows with capacity: if the N weakest robots cover every fire, every draw does, and the 12-robot
+    pool (too many draws to list) stays a pool. A pool whose weakest team fails is listed draw by draw instead."""
+    pool12 = T.builtin_teams("firefighting", "train", 12)
+    weakest = np.sort(pool12.pool[:, 0])[:12]
+    assert Firefighting.team_is_feasible(np.stack([weakest, np.ones(12)], -1))
+    split12 = T.builtin_teams("firefighting", "train-feasible", 12)
+    assert split12.is_pool and split12.split == "train-feasible"
+    np.testing.assert_array_equal(split12.pool, pool12.pool)
+    # a random draw of the kept pool is feasible (spot check of the monotonicity argument)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        assert Firefighting.team_is_feasible(pool12.pool[rng.choice(24, 12, replace=False)])
+    assert not T.builtin_teams("firefighting", "train-feasible").is_pool  # the 3-robot pool's weakest team fails
 
 
 def test_select_keeps_explicit_teams_in_order_and_rejects_an_empty_result():

@@ -508,12 +508,12 @@ def cpu_preset(task: str, architecture: str) -> dict:
     """A CPU-sized DAgger with the paper's CASH/RNN parameter ratio: CASH 32/16 (11.5k parameters Firefighting)
     vs RNN 64 (26.5k), 10 iterations of 200 episodes, 100 updates of 64 episodes, buffer 2000, lr 3e-3 (the tiny
     networks and budget need a larger step than the paper's 1e-4). Mining (:data:`CPU_TASK`): CASH 128/64 vs RNN
-    256, 50 updates per iteration."""
+    256, 50 updates per iteration. Firefighting trains on the feasible teams (``config.CPU_TRAIN_TEAMS``)."""
     own = CPU_TASK.get(task, {})
     hidden, hyper = own.get("widths", CPU_WIDTHS)["cash" if architecture == "cash" else "rnn"]
     settings = {**CPU_ALGORITHM, **own.get("algorithm", {})}
     return {"network": {"hidden_dim": hidden, "hyper_hidden_dim": hyper}, "algorithm": settings,
-            "run": _run_section(DAggerConfig(**settings), task), **config_lib.paper_team_section(architecture)}
+            "run": _run_section(DAggerConfig(**settings), task), **config_lib.cpu_team_section(task, architecture)}
 
 
 def cpu_iterations(task: str, timesteps: int) -> int:

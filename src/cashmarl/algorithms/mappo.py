@@ -38,7 +38,8 @@ from cashmarl.training import optim
 from cashmarl.training.normalisation import RunningMeanStd
 from cashmarl.training import rollout as shared_rollout
 from cashmarl.training import seeding
-from cashmarl.training.config import agent_network_config, architecture_of, paper_network_widths, paper_team_section
+from cashmarl.training.config import (agent_network_config, architecture_of, cpu_team_section, paper_network_widths,
+                                     paper_team_section)
 from cashmarl.training.engine import ProgramCache
 
 
@@ -729,10 +730,13 @@ def cpu_preset(task: str, architecture: str) -> dict:
     """The paper's MAPPO with what docs/learning.md measured to make every seed learn on a CPU budget: a 3× larger
     entropy bonus (0.03: at 0.01 the policy's entropy collapses within ~150k steps and a seed can lock into
     carrying one material only), learning rates of 7e-4 instead of 2e-3 (annealed linearly to 0 as in the paper),
-    and a budget of 1M (Mining) / 3M (Firefighting) env steps. Evaluation every 100k steps with 32 episodes."""
+    and a budget of 1M (Mining) / 3M (Firefighting) env steps. Evaluation every 100k steps with 32 episodes.
+    Firefighting trains on the teams that can cover both fires (``config.CPU_TRAIN_TEAMS``: on the whole pool every
+    seed stops at one fire of two)."""
     preset = paper_preset(task, architecture)
     preset["algorithm"] = {**preset["algorithm"], **CPU_ALGORITHM}
     preset["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 100_000, "eval_episodes": 32}
+    preset.update(cpu_team_section(task, architecture))
     return preset
 
 

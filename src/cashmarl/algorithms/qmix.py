@@ -424,7 +424,8 @@ CPU_ROBOTARIUM = {"run": {"total_timesteps": 300_160, "chunk_updates": 67, "eval
 
 
 def cpu_preset(task: str, architecture: str) -> dict:
-    """The paper's QMIX with a CPU-sized budget (3M Firefighting, 1.5M Mining env steps), evaluation every 250k.
+    """The paper's QMIX with a CPU-sized budget (3M Firefighting, 1.5M Mining env steps), evaluation every 250k;
+    Firefighting trains on the teams that can cover both fires (``config.CPU_TRAIN_TEAMS``).
     Robotarium tasks: :data:`CPU_ROBOTARIUM` on the EPyMARL settings with CPU-sized networks."""
     overrides = preset(task, architecture)
     if task in EPYMARL_TASKS:
@@ -435,6 +436,7 @@ def cpu_preset(task: str, architecture: str) -> dict:
         overrides["run"] = dict(CPU_ROBOTARIUM["run"])
         return overrides
     overrides["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 250_000}
+    overrides.update(config_lib.cpu_team_section(task, architecture))
     return overrides
 
 

@@ -53,8 +53,8 @@ class CapabilityEnv:
         :mod:`cashmarl.tasks.capability_changes`) weaken; ``()`` = none declared.
       battery_drain_rate: Battery Drain's per-step factor on them (None = none declared).
 
-    A task may also define the classmethod ``team_is_feasible(capabilities [N, m]) -> bool``: whether a team can
-    succeed in every episode the task's default options draw for its size. It gives the ``train-feasible`` split
+    A task may also define the classmethod ``feasible_teams(teamset) -> TeamSet``: the teams of a set that can succeed
+    in every episode the task's default options draw for their size. It gives the ``train-feasible`` split
     (:func:`cashmarl.tasks.teams.builtin_teams`); a task without it has no such split.
     """
 

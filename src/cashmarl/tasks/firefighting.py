@@ -9,6 +9,7 @@ References:
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import jax
@@ -126,6 +127,21 @@ class Firefighting(CapabilityEnv):
         assignments = np.array(list(itertools.product(range(num_fires), repeat=water.shape[0])))  # [L^N, N]
         totals = np.stack([(assignments == fire) @ water for fire in range(num_fires)], axis=-1)  # [L^N, L]
         return bool(np.any(np.all(totals >= need, axis=-1)))
+
+    @classmethod
+    def feasible_teams(cls, teamset):
+        """The teams of ``teamset`` that :meth:`team_is_feasible` admits (the ``train-feasible`` split).
+
+        Feasibility only grows with any robot's water capacity, so when the pool's ``N`` weakest robots can cover
+        every fire, every draw can and the pool is returned as it is (the 24-robot pool of the 12-robot task, whose
+        ordered draws are too many to list). Otherwise :meth:`TeamSet.select` lists the ordered draws that pass.
+        """
+        if teamset.pool is not None:
+            weakest = teamset.pool[np.argsort(teamset.pool[:, WATER_CAPACITY], kind="stable")[:teamset.team_size]]
+            if cls.team_is_feasible(weakest):
+                return dataclasses.replace(teamset, split="train-feasible")
+        return teamset.select(cls.team_is_feasible, split="train-feasible",
+                              description="the training teams that can cover every fire of any draw")
 
     def __init__(
         self,

@@ -76,7 +76,7 @@ SPLITS: dict[str, str] = {
     "ood": "test",
     "out-of-distribution": "test",
     "train-reference": "train-reference",
-    # The training teams that can succeed in every episode (the task's `team_is_feasible`; Firefighting only): of
+    # The training teams that can succeed in every episode (the task's `feasible_teams`; Firefighting only): of
     # the whole pool's 3-robot teams, the half that can cover two fires of any strength drawn.
     "train-feasible": "train-feasible",
     # Fresh draws of the test-team generator (cashmarl.tasks.generators), for choosing hyperparameters without
@@ -592,12 +592,11 @@ def builtin_teams(task: str, split: str, num_agents: int | None = None) -> TeamS
     elif SPLITS[split] == "train-reference":
         teamset = dataclasses.replace(teamset, split="train-reference")
     elif SPLITS[split] == "train-feasible":
-        feasible = getattr(_task_entry(task).env_class, "team_is_feasible", None)
-        if feasible is None:
-            raise ValueError(f"task {task!r} defines no team_is_feasible rule, so it has no 'train-feasible' split; "
+        feasible_teams = getattr(_task_entry(task).env_class, "feasible_teams", None)
+        if feasible_teams is None:
+            raise ValueError(f"task {task!r} defines no feasible_teams rule, so it has no 'train-feasible' split; "
                              "use 'train' or a team file")
-        teamset = teamset.select(feasible, split="train-feasible",
-                                 description="the training teams that can succeed in every episode (team_is_feasible)")
+        teamset = feasible_teams(teamset)
     return teamset
 
 

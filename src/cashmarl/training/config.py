@@ -153,6 +153,20 @@ def paper_team_section(architecture: str) -> dict:
     return {}
 
 
+# The `cpu` presets' training teams per task, where they differ from the paper's table (docs/learning.md, rows
+# F3 and DF2): on Firefighting only the pool's teams that can cover both fires (split "train-feasible"); on the
+# whole pool half the teams cannot, and MAPPO's seeds all stop at one fire of two.
+CPU_TRAIN_TEAMS = {"firefighting": "train-feasible"}
+
+
+def cpu_team_section(task: str, architecture: str) -> dict:
+    """The ``cpu`` presets' ``task`` section: :func:`paper_team_section` plus :data:`CPU_TRAIN_TEAMS`."""
+    section = dict(paper_team_section(architecture).get("task", {}))
+    if task in CPU_TRAIN_TEAMS:
+        section["train_teams"] = CPU_TRAIN_TEAMS[task]
+    return {"task": section} if section else {}
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Seeds, budget, evaluation, checkpoints and logging: everything about *running*, nothing about learning."""
