@@ -81,3 +81,11 @@ def test_agent_network_config_follows_the_section():
     config = C.build_config("qmix", "firefighting", "cash", overrides={"network": {"hidden_dim": 16}})
     net = C.agent_network_config(config)
     assert net.hidden_dim == 16 and net.hyper_hidden_dim == 32 and net.head == "q"
+
+
+def test_config_differences_names_every_differing_field_in_key_order():
+    had = {"algo": "qmix", "task": {"name": "mining", "train_teams": "train"}, "run": {"seed": 0}}
+    wants = {"algo": "qmix", "task": {"name": "mining", "train_teams": "train-feasible"}, "run": {"seed": 1, "x": 2}}
+    assert C.config_differences(had, wants) == [
+        ("run.seed", 0, 1), ("run.x", None, 2), ("task.train_teams", "train", "train-feasible")]
+    assert C.config_differences(had, had) == []

@@ -79,25 +79,13 @@ def prepare(experiment: str, budget: str, out, *, algorithms=None, tasks=None, v
 
             _, existing = rundir_lib.open_existing(run_dir)
             if existing != config:
-                key, had, wants = _first_difference(config_lib.to_dict(existing), config_lib.to_dict(config))
+                key, had, wants = config_lib.config_differences(config_lib.to_dict(existing),
+                                                                config_lib.to_dict(config))[0]
                 raise ValueError(
                     f"{run_dir} holds a run with a different config ({key}: {had!r} there, {wants!r} now; another "
                     "budget, --seeds or a changed preset); delete it or choose another --out"
                 )
     return spec, planned, out
-
-
-def _first_difference(had: dict, wants: dict, prefix: str = ""):
-    """``(dotted key, value in had, value in wants)`` of the first field where two config dicts differ."""
-    for key in sorted(set(had) | set(wants)):
-        a, b = had.get(key), wants.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            found = _first_difference(a, b, f"{prefix}{key}.")
-            if found:
-                return found
-        elif a != b:
-            return f"{prefix}{key}", a, b
-    return None
 
 
 def _final_eval(config, run_dir: Path) -> dict | None:

@@ -10,7 +10,6 @@ References:
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 import jax
 import jax.numpy as jnp
@@ -24,6 +23,11 @@ WATER_CAPACITY, ACCELERATION = 0, 1  # capability columns (the paper's table ord
 _FIRE_RADIUS_BY_TEAM_SIZE = {12: (0.3, 0.4)}  # paper appendix "Training on Larger Teams"
 _DEFAULT_FIRE_RADIUS = (0.2, 0.3)  # reference yaml `fire_rad_range`
 _SUCCESS_THRESHOLDS = ("inclusive", "strict")
+
+
+def _default_fire_radius_range(num_agents: int) -> tuple[float, float]:
+    """Fire strengths ``U(low, high)`` for a team size when the option is not given."""
+    return _FIRE_RADIUS_BY_TEAM_SIZE.get(num_agents, _DEFAULT_FIRE_RADIUS)
 
 
 def _first_free_or_best(clearance):
@@ -120,11 +124,13 @@ class Firefighting(CapabilityEnv):
         each of the ``num_fires`` fires a total water capacity of at least the top of ``fire_radius_range`` (default:
         the env's for N robots). With 2 fires of U(0.2, 0.3), capacities {0.3, 0.2, 0.1} can, {0.2, 0.2, 0.1} cannot.
         """
+        from cashmarl.tasks.experts import fire_assignments  # experts imports this module
+
         water = np.asarray(capabilities, np.float64)[:, WATER_CAPACITY]
         if fire_radius_range is None:
-            fire_radius_range = _FIRE_RADIUS_BY_TEAM_SIZE.get(water.shape[0], _DEFAULT_FIRE_RADIUS)
+            fire_radius_range = _default_fire_radius_range(water.shape[0])
         need = float(fire_radius_range[1]) - 1e-9  # table decimals: 0.2 + 0.1 covers 0.3
-        assignments = np.array(list(itertools.product(range(num_fires), repeat=water.shape[0])))  # [L^N, N]
+        assignments = fire_assignments(water.shape[0], num_fires)  # [L^N, N], every robot→fire assignment
         totals = np.stack([(assignments == fire) @ water for fire in range(num_fires)], axis=-1)  # [L^N, L]
         return bool(np.any(np.all(totals >= need, axis=-1)))
 
@@ -170,7 +176,7 @@ class Firefighting(CapabilityEnv):
         if success_threshold not in _SUCCESS_THRESHOLDS:
             raise ValueError(f"success_threshold must be one of {_SUCCESS_THRESHOLDS}, got {success_threshold!r}")
         if fire_radius_range is None:
-            fire_radius_range = _FIRE_RADIUS_BY_TEAM_SIZE.get(num_agents, _DEFAULT_FIRE_RADIUS)
+            fire_radius_range = _default_fire_radius_range(num_agents)
         low, high = (float(v) for v in fire_radius_range)
         if not 0 < low <= high:
             raise ValueError(f"fire_radius_range must satisfy 0 < low <= high, got {fire_radius_range!r}")

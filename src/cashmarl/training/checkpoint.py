@@ -30,6 +30,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from cashmarl.errors import quiet_libraries
+from cashmarl.training import config as config_lib
 
 CHECKSUM_ALGORITHM = "sha256"
 DAMAGED_DIR = "damaged_checkpoints"
@@ -42,15 +43,6 @@ class CheckpointError(ValueError):
 
 class DamagedCheckpointError(CheckpointError):
     """A checkpoint's files are unreadable, or what they hold does not match its digests."""
-
-
-def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
-    if isinstance(data, dict):
-        out = {}
-        for key, value in data.items():
-            out.update(_flatten(value, f"{prefix}{key}."))
-        return out
-    return {prefix[:-1]: data}
 
 
 def _leaf_bytes(leaf: Any) -> tuple[str, bytes]:
@@ -179,8 +171,7 @@ class Checkpointer:
             raise DamagedCheckpointError(f"checkpoint {where} is corrupt: its meta does not match its checksum")
         saved_config = meta.get("config")
         if saved_config != config_dict:
-            saved, current = _flatten(saved_config or {}), _flatten(config_dict)
-            differing = sorted(k for k in set(saved) | set(current) if saved.get(k) != current.get(k))
+            differing = [key for key, _, _ in config_lib.config_differences(saved_config or {}, config_dict)]
             raise CheckpointError(
                 f"checkpoint {where} was written with a different config "
                 f"(differs in: {', '.join(differing[:5]) or 'layout'})"

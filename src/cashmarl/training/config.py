@@ -445,6 +445,23 @@ def deep_merge(base: dict, update: Mapping) -> dict:
     return merged
 
 
+def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(data, Mapping):
+        out = {}
+        for key, value in data.items():
+            out.update(_flatten(value, f"{prefix}{key}."))
+        return out
+    return {prefix[:-1]: data}
+
+
+def config_differences(had: Mapping, wants: Mapping) -> list[tuple[str, Any, Any]]:
+    """``[(dotted key, value in had, value in wants)]``, sorted by key, for every field where two nested config
+    dicts (:func:`to_dict` form) differ; a field missing on one side reads as None there."""
+    had, wants = _flatten(had), _flatten(wants)
+    return [(key, had.get(key), wants.get(key)) for key in sorted(set(had) | set(wants))
+            if had.get(key) != wants.get(key)]
+
+
 def parse_overrides(pairs: list[str] | tuple[str, ...]) -> dict:
     """``["algorithm.lr=0.001", "run.num_seeds=3"]`` → nested dict; values are parsed as YAML scalars."""
     nested: dict = {}
