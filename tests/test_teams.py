@@ -144,6 +144,8 @@ def test_train_feasible_keeps_a_pool_whose_weakest_team_is_feasible():
     assert Firefighting.team_is_feasible(np.stack([weakest, np.ones(12)], -1))
     split12 = T.builtin_teams("firefighting", "train-feasible", 12)
     assert split12.is_pool and split12.split == "train-feasible"
+    assert split12.description.startswith("the training teams that can cover every fire")  # not the pool's own
+    assert T.builtin_teams("firefighting", "train-feasible").description == split12.description.split(" (")[0]
     np.testing.assert_array_equal(split12.pool, pool12.pool)
     # a random draw of the kept pool is feasible (spot check of the monotonicity argument)
     rng = np.random.default_rng(0)

@@ -43,6 +43,9 @@ def _first_free_or_best(clearance):
     return jnp.where(first_free < sentinel, first_free, first_best)
 
 
+FEASIBLE_DESCRIPTION = "the training teams that can cover every fire of any draw"
+
+
 @struct.dataclass
 class FirefightingState:
     """Firefighting state (one env; every field gets a leading axis under vmap).
@@ -145,9 +148,9 @@ class Firefighting(CapabilityEnv):
         if teamset.pool is not None:
             weakest = teamset.pool[np.argsort(teamset.pool[:, WATER_CAPACITY], kind="stable")[:teamset.team_size]]
             if cls.team_is_feasible(weakest):
-                return dataclasses.replace(teamset, split="train-feasible")
-        return teamset.select(cls.team_is_feasible, split="train-feasible",
-                              description="the training teams that can cover every fire of any draw")
+                return dataclasses.replace(teamset, split="train-feasible",
+                                           description=f"{FEASIBLE_DESCRIPTION} (every draw of the pool)")
+        return teamset.select(cls.team_is_feasible, split="train-feasible", description=FEASIBLE_DESCRIPTION)
 
     def __init__(
         self,
