@@ -23,27 +23,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from cashmarl.evaluation import evaluate as E  # noqa: E402
+from cashmarl.evaluation import render as R  # noqa: E402
 
 
 def play_teams(policy, teams, episodes: int, seed: int = 0):
     """``(success [T, E], payload [T, E, N, 2], quota [T, E, 2])``: greedy episodes of each team; payload and quota
-    are the state before the last step (the env auto-resets on it)."""
-    env = policy.env
+    are the episode's last state (``render.episode_trajectory``: no auto-reset)."""
 
     def episode(key, team):
-        _, state = env.reset(key)
-        state = state.replace(capabilities=team)
-
-        def step(loop, key):
-            state, carry = loop
-            key_act, key_env = jax.random.split(key)
-            actions, carry = policy.act(key_act, state, carry)
-            _, next_state, _, _, info = env.step(key_env, state, actions)
-            return (next_state, carry), (info["success"], state.payload, state.quota)
-
-        keys = jax.random.split(key, env.max_steps)
-        _, (success, payload, quota) = jax.lax.scan(step, (state, policy.initial_carry()), keys)
-        return success.any(), payload[-1], quota[-1]
+        states, _, success, _ = R.episode_trajectory(policy.env, policy.act, policy.initial_carry(), team, key)
+        return success.any(), states.payload[-1], states.quota[-1]
 
     keys = jax.vmap(lambda i: jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), i), episodes))(
         jnp.arange(teams.shape[0]))

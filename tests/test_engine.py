@@ -339,3 +339,28 @@ def test_select_metric_must_be_an_evaluation_metric(toy):
         C.apply_overrides(config, {"run": {"select_metric": "train/loss"}})
     with pytest.raises(ValueError, match="needs task.validation_teams"):
         C.apply_overrides(config, {"run": {"select_metric": "eval_val/success"}})
+
+
+def test_a_checkpoint_written_before_a_config_field_existed_loads_with_that_field_at_its_default(tmp_path):
+    """A run of an older cashmarl: its checkpoint's config record lacks an option added since. Restoring fills the
+    option's default (``engine.completed_checkpoint_config``); a field that really differs is still refused."""
+    import copy
+
+    record = engine.checkpoint_config(C.build_config("dagger", "mining", "cash", preset_name="cpu"))
+    older = copy.deepcopy(record)
+    del older["algorithm"]["param_ema"]  # written before the option existed
+    changed = copy.deepcopy(older)
+    changed["algorithm"]["lr"] = 1.0
+    state = {"w": jnp.arange(3.0)}
+    checkpointer = Checkpointer(tmp_path / "checkpoints")
+    try:
+        checkpointer.save(1, state, {"config": older})
+        checkpointer.save(2, state, {"config": changed})
+        with pytest.raises(CheckpointError, match=r"differs in: algorithm.param_ema\)"):
+            checkpointer.restore(state, record, update=1)
+        restored, _ = checkpointer.restore(state, record, update=1, complete=engine.completed_checkpoint_config)
+        np.testing.assert_array_equal(np.asarray(restored["w"]), np.arange(3.0))
+        with pytest.raises(CheckpointError, match=r"differs in: algorithm.lr\)"):
+            checkpointer.restore(state, record, update=2, complete=engine.completed_checkpoint_config)
+    finally:
+        checkpointer.close()

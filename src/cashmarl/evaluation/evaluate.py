@@ -158,7 +158,8 @@ def load_run(run_dir: str | os.PathLike, update: int | None = None) -> TrainedRu
     checkpointer = Checkpointer(checkpoint_dir, keep=config.run.keep_checkpoints)
     item = engine.checkpoint_item(config, like, engine.selected_params_like(algorithm, like))
     try:
-        restored, meta = checkpointer.restore(item, engine.checkpoint_config(config), update=update)
+        restored, meta = checkpointer.restore(item, engine.checkpoint_config(config), update=update,
+                                             complete=engine.completed_checkpoint_config)
     except CheckpointError as error:
         raise ValueError(str(error)) from None
     finally:

@@ -23,6 +23,7 @@ The task layouts are described in docs/tasks.md.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 from pathlib import Path
@@ -34,7 +35,7 @@ import numpy as np
 
 from cashmarl.io import atomic_write, check_output_file
 
-__all__ = ["EpisodeRecord", "play_episode", "render_episode", "render_gif", "parse_team", "expert_actor"]
+__all__ = ["EpisodeRecord", "episode_trajectory", "play_episode", "render_episode", "render_gif", "parse_team", "expert_actor"]
 
 # act(key, state, carry) -> (actions {agent: int32}, carry)
 Actor = Callable[[Any, Any, Any], tuple[dict, Any]]
@@ -59,30 +60,35 @@ def expert_actor(env) -> Actor:
     return lambda key, state, carry: (expert(key, state), carry)
 
 
+def episode_trajectory(env, act: Actor, initial_carry, team, key):
+    """``(states [T+1, ...], team_rewards [T], success [T], fire_coverage [T+1, L] or None)``: one episode of
+    ``env.max_steps`` steps with the explicit ``team [N, m]``, every state kept (reset first, no auto-reset).
+
+    Pure JAX (jit / vmap over teams and keys): the one episode loop of :func:`play_episode` and the failure
+    analysis of ``benchmarks/mining_failures.py``.
+    """
+    key_reset, key_steps = jax.random.split(key)
+    _, state = env.reset_to_team(key_reset, jnp.asarray(team, jnp.float32))
+
+    def one_step(loop, step_key):
+        state, carry = loop
+        key_act, key_env = jax.random.split(step_key)
+        actions, carry = act(key_act, state, carry)
+        _, state, rewards, _, info = env.step_env(key_env, state, actions)
+        return (state, carry), (state, sum(rewards[agent] for agent in env.agents), info["success"])
+
+    _, (states, team_rewards, success) = jax.lax.scan(
+        one_step, (state, initial_carry), jax.random.split(key_steps, env.max_steps)
+    )
+    states = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest]), state, states)
+    coverage = jax.vmap(env.fire_coverage)(states) if hasattr(env, "fire_coverage") else None
+    return states, team_rewards, success, coverage
+
+
 def play_episode(env, act: Actor, initial_carry, team, key) -> EpisodeRecord:
     """Plays one episode of ``env.max_steps`` steps with the explicit ``team [N, m]``, keeping every state."""
-    team = jnp.asarray(team, jnp.float32)
-
-    @jax.jit
-    def episode(key, team, carry):
-        key_reset, key_steps = jax.random.split(key)
-        _, state = env.reset_to_team(key_reset, team)
-
-        def one_step(loop, step_key):
-            state, carry = loop
-            key_act, key_env = jax.random.split(step_key)
-            actions, carry = act(key_act, state, carry)
-            _, state, rewards, _, info = env.step_env(key_env, state, actions)
-            return (state, carry), (state, sum(rewards[agent] for agent in env.agents), info["success"])
-
-        _, (states, team_rewards, success) = jax.lax.scan(
-            one_step, (state, carry), jax.random.split(key_steps, env.max_steps)
-        )
-        states = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest]), state, states)
-        coverage = jax.vmap(env.fire_coverage)(states) if hasattr(env, "fire_coverage") else None
-        return states, team_rewards, success, coverage
-
-    states, team_rewards, success, coverage = jax.device_get(episode(key, team, initial_carry))
+    episode = jax.jit(functools.partial(episode_trajectory, env, act))
+    states, team_rewards, success, coverage = jax.device_get(episode(initial_carry, team, key))
     return EpisodeRecord(states, np.asarray(team_rewards), np.asarray(success), coverage)
 
 

@@ -107,7 +107,8 @@ class Checkpointer:
         self._manager.wait_until_finished()
 
     def restore(self, like_state: Any, config_dict: dict, update: int | None = None, fallback: bool = False,
-                warn: Callable[[str], None] | None = None) -> tuple[Any, dict]:
+                warn: Callable[[str], None] | None = None,
+                complete: Callable[[dict], dict] | None = None) -> tuple[Any, dict]:
         """Restores the newest (or the given) checkpoint into the structure of ``like_state``, verifying it.
 
         Args:
@@ -117,6 +118,8 @@ class Checkpointer:
           fallback: if the newest is damaged, move it to ``<run>/damaged_checkpoints/`` and try the next older one,
             reporting each with one line to ``warn``.
           warn: where fallback warnings go (default: stderr).
+          complete: fills an older checkpoint's config record with the fields added since (at their defaults)
+            before it is compared with ``config_dict``, so that a run written by an older cashmarl still loads.
 
         Raises:
           CheckpointError: no such checkpoint, or one written for another config.
@@ -127,16 +130,16 @@ class Checkpointer:
             if update not in steps:
                 available = ", ".join(map(str, steps)) or "none"
                 raise CheckpointError(f"no checkpoint {update} in {self.directory}; available: {available}")
-            return self._restore_step(update, like_state, config_dict)
+            return self._restore_step(update, like_state, config_dict, complete)
         if not steps:
             raise CheckpointError(f"no complete checkpoint in {self.directory}")
         if not fallback:
-            return self._restore_step(steps[-1], like_state, config_dict)
+            return self._restore_step(steps[-1], like_state, config_dict, complete)
         warn = warn or (lambda message: print(message, file=sys.stderr))
         failures: list[DamagedCheckpointError] = []
         for step in reversed(steps):
             try:
-                restored = self._restore_step(step, like_state, config_dict)
+                restored = self._restore_step(step, like_state, config_dict, complete)
             except DamagedCheckpointError as error:
                 failures.append(error)
                 continue
@@ -153,7 +156,8 @@ class Checkpointer:
             "afresh with --overwrite"
         )
 
-    def _restore_step(self, step: int, like_state: Any, config_dict: dict) -> tuple[Any, dict]:
+    def _restore_step(self, step: int, like_state: Any, config_dict: dict,
+                      complete: Callable[[dict], dict] | None = None) -> tuple[Any, dict]:
         where = self.directory / str(step)
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like_state)
         with quiet_libraries():
@@ -170,6 +174,8 @@ class Checkpointer:
                                       or checksums.get("config") != _config_digest(meta.get("config"))):
             raise DamagedCheckpointError(f"checkpoint {where} is corrupt: its meta does not match its checksum")
         saved_config = meta.get("config")
+        if saved_config != config_dict and complete is not None and isinstance(saved_config, dict):
+            saved_config = complete(saved_config)
         if saved_config != config_dict:
             differing = [key for key, _, _ in config_lib.config_differences(saved_config or {}, config_dict)]
             raise CheckpointError(

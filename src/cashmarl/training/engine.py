@@ -172,6 +172,15 @@ def checkpoint_config(config: config_lib.TrainConfig) -> dict:
     return {**record, "run": {k: v for k, v in record["run"].items() if k != "progress"}}
 
 
+def completed_checkpoint_config(record: dict) -> dict:
+    """An older checkpoint's config record (:func:`checkpoint_config`) with the fields added to cashmarl since, at
+    their defaults (a new option's default keeps the old behaviour); the record as it was if it no longer parses."""
+    try:
+        return checkpoint_config(config_lib.from_dict(record))
+    except (ValueError, TypeError, KeyError):
+        return record
+
+
 def _stack(trees: list) -> Any:
     return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
 
@@ -420,7 +429,8 @@ def _initial_states(algorithm: Algorithm, config, groups, keys, checkpointer, re
         log(f"{run_dir} has no checkpoint yet; starting it from the beginning")
         return states, 0, None
     like = checkpoint_item(config, states, selected_params_like(algorithm, states))
-    restored, meta = checkpointer.restore(like, checkpoint_config(config), fallback=True, warn=note)
+    restored, meta = checkpointer.restore(like, checkpoint_config(config), fallback=True, warn=note,
+                                        complete=completed_checkpoint_config)
     selection = None
     if isinstance(restored, dict):
         states, selection = restored["train"], (restored["selected"], meta["selection"])
