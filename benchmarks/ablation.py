@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--timesteps", type=float, default=None,
                         help="env steps per seed (default: the preset's budget, e.g. DAgger's whole iterations)")
-    parser.add_argument("--train-teams", default="train")
+    parser.add_argument("--train-teams", default=None,
+                        help="training teams (default: the preset's, e.g. train-feasible for Firefighting's cpu)")
     parser.add_argument("--eval-teams", default="validation", help="the OOD-like set (default: validation teams)")
     parser.add_argument("--eval-episodes", type=int, default=64)
     parser.add_argument("--evals", type=int, default=4, help="evaluations during training (curve points)")
@@ -76,7 +77,9 @@ def main(argv=None) -> int:
                "seed": args.first_seed, "eval_interval": max(1, timesteps // args.evals),
                "eval_episodes": args.eval_episodes, "checkpoint_interval": 0, "progress": False,
                "tensorboard": False}
-        task = {"train_teams": args.train_teams, "test_teams": args.eval_teams}
+        task = {"test_teams": args.eval_teams}
+        if args.train_teams is not None:
+            task["train_teams"] = args.train_teams
         if args.select:
             selection_file = out.parent / f"{args.task}_selection_teams.yaml"
             teams.save_teams(generators.generate_test_like_teams(args.task, 10, seed=SELECTION_SEED), selection_file)

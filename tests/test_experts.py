@@ -58,11 +58,73 @@ def test_firefighting_expert_sends_enough_water_to_each_fire():
     )
     actions = cashmarl.expert_policy("firefighting")(jax.random.PRNGKey(0), state)
     assert [int(actions[f"agent_{i}"]) for i in range(3)] == [2, 1, 2]  # +x, -x, +x
-    reference = cashmarl.expert_policy("firefighting", assignment="reference")(jax.random.PRNGKey(0), state)
+    reference = cashmarl.expert_policy("firefighting", assignment="reference", tie_break="index")(
+        jax.random.PRNGKey(0), state)
     # reference candidates score -0.05 ({0} | {1,2}), -0.1 ({0,1} | {2}), -0.15 ({1} | {0,2}): the first wins
     assert [int(reference[f"agent_{i}"]) for i in range(3)] == [2, 1, 1]
     with pytest.raises(ValueError, match="unknown option"):
+        cashmarl.expert_policy("firefighting", speed="x")
+    with pytest.raises(ValueError, match="tie_break must be one of"):
         cashmarl.expert_policy("firefighting", tie_break="x")
+
+
+def _random_fire_states(count, seed=0, num_agents=3):
+    rng = np.random.default_rng(seed)
+    return [FirefightingState(
+        agent_pos=jnp.asarray(rng.uniform(-1, 1, (num_agents, 2)), jnp.float32), agent_vel=jnp.zeros((num_agents, 2)),
+        fire_pos=jnp.asarray(rng.uniform(-1, 1, (2, 2)), jnp.float32),
+        fire_radius=jnp.asarray(rng.uniform(0.2, 0.3, 2), jnp.float32),
+        capabilities=jnp.asarray(np.stack([rng.choice([0.1, 0.2, 0.3], num_agents),
+                                           rng.choice([1.0, 2.0, 3.0], num_agents)], -1), jnp.float32),
+        step=jnp.asarray(0)) for _ in range(count)]
+
+
+def _arrival_oracle(state):
+    """Plain Python: the fire of each robot under the rule "best coverage score, then the earliest last arrival
+    (distance to the fire's edge / acceleration), then the least summed arrival, then the first in
+    fire_assignments' order"."""
+    pos, fires = np.asarray(state.agent_pos, float), np.asarray(state.fire_pos, float)
+    radius, caps = np.asarray(state.fire_radius, float), np.asarray(state.capabilities, float)
+    best = None
+    for rank, row in enumerate(fire_assignments(len(pos), len(fires), "all").tolist()):
+        sent = [sum(caps[n, 0] for n in range(len(pos)) if row[n] == g) for g in range(len(fires))]
+        score = sum(0.0 if sent[g] >= radius[g] else sent[g] - radius[g] for g in range(len(fires)))
+        arrival = [max(0.0, float(np.hypot(*(pos[n] - fires[row[n]]))) - radius[row[n]]) / caps[n, 1]
+                   for n in range(len(pos))]
+        key = (-round(score, 6), round(max(arrival), 6), round(sum(arrival), 6), rank)
+        if best is None or key < best[0]:
+            best = (key, row)
+    return best[1]
+
+
+def test_firefighting_expert_breaks_ties_by_the_last_robots_arrival():
+    expert = jax.jit(cashmarl.expert_policy("firefighting"))
+    for state in _random_fire_states(40):
+        chosen = _arrival_oracle(state)
+        want = mpe.greedy_direction_actions(state.agent_pos, state.fire_pos[jnp.asarray(chosen)])
+        got = expert(jax.random.PRNGKey(0), state)
+        np.testing.assert_array_equal([int(got[f"agent_{i}"]) for i in range(3)], np.asarray(want))
+
+
+def test_arrival_tie_break_follows_the_robots_not_their_numbers():
+    """Renumbering the robots renumbers the arrival expert's actions; the reference's index rule does not (robot 0's
+    group goes to fire 0), which is why its labels depend on something a robot cannot observe."""
+    perm = jnp.array([1, 2, 0])
+
+    def renumbered(state):
+        return state.replace(agent_pos=state.agent_pos[perm], agent_vel=state.agent_vel[perm],
+                             capabilities=state.capabilities[perm])
+
+    def acts(expert, state):
+        out = expert(jax.random.PRNGKey(0), state)
+        return np.array([int(out[f"agent_{i}"]) for i in range(3)])
+
+    changed = {"arrival": 0, "index": 0}
+    for state in _random_fire_states(60, seed=1):
+        for rule in changed:
+            expert = jax.jit(cashmarl.expert_policy("firefighting", tie_break=rule))
+            changed[rule] += not np.array_equal(acts(expert, state)[np.asarray(perm)], acts(expert, renumbered(state)))
+    assert changed["arrival"] == 0 and changed["index"] > 5
 
 
 @pytest.mark.timeout(240)

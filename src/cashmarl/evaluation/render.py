@@ -35,7 +35,8 @@ import numpy as np
 
 from cashmarl.io import atomic_write, check_output_file
 
-__all__ = ["EpisodeRecord", "episode_trajectory", "play_episode", "render_episode", "render_gif", "parse_team", "expert_actor"]
+__all__ = ["EpisodeRecord", "episode_trajectory", "play_episode", "render_episode", "render_gif", "parse_team",
+           "expert_actor"]
 
 # act(key, state, carry) -> (actions {agent: int32}, carry)
 Actor = Callable[[Any, Any, Any], tuple[dict, Any]]

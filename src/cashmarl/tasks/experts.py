@@ -19,11 +19,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from cashmarl.tasks import mpe
-from cashmarl.tasks.firefighting import WATER_CAPACITY
+from cashmarl.tasks.firefighting import ACCELERATION, WATER_CAPACITY
 from cashmarl.tasks.mining import LANDMARK_POS, SITE
 
 _MAX_ASSIGNMENTS = 1 << 20
 ASSIGNMENTS = ("all", "reference")
+TIE_BREAKS = ("index", "arrival")
 
 
 def set_partitions(items: list, num_blocks: int) -> list[list[list]]:
@@ -76,20 +77,33 @@ def fire_assignments(num_agents: int, num_fires: int, assignment: str = "all") -
     return np.array(rows, np.int32).reshape(-1, num_agents)
 
 
-def firefighting_expert(assignment: str = "all"):
+def firefighting_expert(assignment: str = "all", tie_break: str = "arrival"):
     """The Firefighting expert: pick the robot→fire assignment that best covers every fire, go to its fire.
 
     ``score = sum_g min(0, S_g - R_g)`` with ``S_g`` the water capacity sent to fire ``g`` (>= threshold as in the
-    reward); the first best candidate wins. Like the reference it ignores distance and speed.
+    reward). Several assignments often score alike (every fire covered); ``tie_break`` picks among them:
+
+    * ``"arrival"`` (default): the one whose last robot reaches its fire first, then the least summed arrival,
+      robot ``n``'s arrival taken as ``max(0, |p_n - f_a(n)| - R_a(n)) / acceleration_n`` (distance to the fire's
+      edge over its acceleration capability). A function of positions, fires and capabilities only, so
+      renumbering the robots renumbers the actions (docs/dagger.md, "The Firefighting expert's ties").
+    * ``"index"``: the first in :func:`fire_assignments`' order, the reference's rule: robot 0's group goes to fire
+      0 whatever the geometry, so on 55% of training starts the labels change when the robots are renumbered,
+      which a robot's observation does not show.
+
+    Exact ties left after ``"arrival"`` go to the first in that order.
 
     Args:
       assignment: ``"all"`` (every assignment; default) or ``"reference"`` (set partitions only).
+      tie_break: ``"arrival"`` (default) or ``"index"`` (the reference's).
 
     Returns:
       ``policy(key, state) -> {agent_i: int32 action}``, jit- and vmap-able.
     """
     if assignment not in ASSIGNMENTS:
         raise ValueError(f"assignment must be one of {ASSIGNMENTS}, got {assignment!r}")
+    if tie_break not in TIE_BREAKS:
+        raise ValueError(f"tie_break must be one of {TIE_BREAKS}, got {tie_break!r}")
 
     def policy(key, state):
         del key  # deterministic
@@ -98,7 +112,15 @@ def firefighting_expert(assignment: str = "all"):
         sends = jnp.asarray(np.eye(num_fires, dtype=np.float32)[table])  # [A, N, L]
         strength = jnp.einsum("anl,n->al", sends, state.capabilities[:, WATER_CAPACITY])
         score = jnp.sum(jnp.where(strength >= state.fire_radius, 0.0, strength - state.fire_radius), axis=-1)
-        chosen = jnp.asarray(table)[jnp.argmax(score)]
+        if tie_break == "arrival":
+            distance = jnp.linalg.norm(state.agent_pos[:, None, :] - state.fire_pos[None, :, :], axis=-1)  # [N, L]
+            to_edge = jnp.maximum(distance - state.fire_radius[None, :], 0.0)
+            arrival = jnp.einsum("anl,nl->an", sends, to_edge) / state.capabilities[None, :, ACCELERATION]
+            last = jnp.where(score >= jnp.max(score), jnp.max(arrival, axis=-1), jnp.inf)
+            best = jnp.argmin(jnp.where(last <= jnp.min(last), jnp.sum(arrival, axis=-1), jnp.inf))
+        else:
+            best = jnp.argmax(score)
+        chosen = jnp.asarray(table)[best]
         actions = mpe.greedy_direction_actions(state.agent_pos, state.fire_pos[chosen])
         return {f"agent_{i}": actions[i] for i in range(num_agents)}
 

@@ -257,7 +257,8 @@ def expert_policy(name: str, **options):
     """The hand-coded expert of a task: a jit-able ``policy(key, state) -> {agent: action}``.
 
     Options: Firefighting ``assignment="all"`` (every robot→fire assignment, default) or ``"reference"`` (the
-    reference's set-partition enumeration); see :mod:`cashmarl.tasks.experts`.
+    reference's set-partition enumeration), ``tie_break="arrival"`` (default) or ``"index"`` (the reference's); see
+    :mod:`cashmarl.tasks.experts`.
     """
     return task_entry(name).make_expert(**options)
 
@@ -290,7 +291,8 @@ def _register_builtin_tasks() -> None:
 
     register_task(
         "firefighting", Firefighting, teams=packaged_team_tables("firefighting", (3, 12)),
-        expert=experts.firefighting_expert, reference_expert_options={"assignment": "reference"},
+        expert=experts.firefighting_expert,
+        reference_expert_options={"assignment": "reference", "tie_break": "index"},
         label="Firefighting", draw=drawing.draw_firefighting, aliases=("fire", "simple_fire"),
     )
     register_task(
