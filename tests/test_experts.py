@@ -9,6 +9,7 @@ import cashmarl
 from cashmarl.tasks import mpe
 from cashmarl.tasks.experts import fire_assignments, rollout_success, set_partitions
 from cashmarl.tasks.firefighting import FirefightingState
+from cashmarl.tasks.mining import LANDMARK_POS, MiningState
 
 
 def stirling2(n, k):
@@ -82,7 +83,7 @@ def _random_fire_states(count, seed=0, num_agents=3):
 def _arrival_oracle(state):
     """Plain Python: the fire of each robot under the rule "best coverage score, then the earliest last arrival
     (distance to the fire's edge / acceleration), then the least summed arrival, then the first in
-    fire_assignments' order"."""
+    fire_assignments' order"; returns each robot's target point."""
     pos, fires = np.asarray(state.agent_pos, float), np.asarray(state.fire_pos, float)
     radius, caps = np.asarray(state.fire_radius, float), np.asarray(state.capabilities, float)
     best = None
@@ -94,37 +95,96 @@ def _arrival_oracle(state):
         key = (-round(score, 6), round(max(arrival), 6), round(sum(arrival), 6), rank)
         if best is None or key < best[0]:
             best = (key, row)
-    return best[1]
+    return fires[best[1]]  # each robot's target: its fire's centre
+
+
+def _assert_expert_steers_to(task, states, oracle, **options):
+    """The task's expert drives every robot towards the target the plain-Python ``oracle`` picks."""
+    expert = jax.jit(cashmarl.expert_policy(task, **options))
+    for state in states:
+        want = mpe.greedy_direction_actions(state.agent_pos, jnp.asarray(oracle(state), jnp.float32))
+        got = expert(jax.random.PRNGKey(0), state)
+        np.testing.assert_array_equal([int(got[f"agent_{i}"]) for i in range(len(got))], np.asarray(want))
 
 
 def test_firefighting_expert_breaks_ties_by_the_last_robots_arrival():
-    expert = jax.jit(cashmarl.expert_policy("firefighting"))
-    for state in _random_fire_states(40):
-        chosen = _arrival_oracle(state)
-        want = mpe.greedy_direction_actions(state.agent_pos, state.fire_pos[jnp.asarray(chosen)])
-        got = expert(jax.random.PRNGKey(0), state)
-        np.testing.assert_array_equal([int(got[f"agent_{i}"]) for i in range(3)], np.asarray(want))
+    _assert_expert_steers_to("firefighting", _random_fire_states(40), _arrival_oracle)
+
+
+def _renumbering_changes(task, rules, states, fields):
+    """Per tie-break rule, how many of ``states`` get actions that change (beyond the renumbering itself) when the
+    robots are renumbered cyclically, ``fields`` being the per-robot state arrays."""
+    num_agents = states[0].agent_pos.shape[0]
+    perm = np.roll(np.arange(num_agents), -1)
+
+    def acts(expert, state):
+        out = expert(jax.random.PRNGKey(0), state)
+        return np.array([int(out[f"agent_{i}"]) for i in range(num_agents)])
+
+    changed = {}
+    for rule in rules:
+        expert = jax.jit(cashmarl.expert_policy(task, tie_break=rule))
+        changed[rule] = sum(
+            not np.array_equal(acts(expert, state)[perm],
+                               acts(expert, state.replace(**{f: getattr(state, f)[perm] for f in fields})))
+            for state in states)
+    return changed
 
 
 def test_arrival_tie_break_follows_the_robots_not_their_numbers():
     """Renumbering the robots renumbers the arrival expert's actions; the reference's index rule does not (robot 0's
     group goes to fire 0), which is why its labels depend on something a robot cannot observe."""
-    perm = jnp.array([1, 2, 0])
-
-    def renumbered(state):
-        return state.replace(agent_pos=state.agent_pos[perm], agent_vel=state.agent_vel[perm],
-                             capabilities=state.capabilities[perm])
-
-    def acts(expert, state):
-        out = expert(jax.random.PRNGKey(0), state)
-        return np.array([int(out[f"agent_{i}"]) for i in range(3)])
-
-    changed = {"arrival": 0, "index": 0}
-    for state in _random_fire_states(60, seed=1):
-        for rule in changed:
-            expert = jax.jit(cashmarl.expert_policy("firefighting", tie_break=rule))
-            changed[rule] += not np.array_equal(acts(expert, state)[np.asarray(perm)], acts(expert, renumbered(state)))
+    changed = _renumbering_changes("firefighting", ("arrival", "index"), _random_fire_states(60, seed=1),
+                                   ("agent_pos", "agent_vel", "capabilities"))
     assert changed["arrival"] == 0 and changed["index"] > 5
+
+
+def _random_mining_states(count, seed=0, num_agents=4):
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(count):
+        loaded = rng.random(num_agents) < 0.4
+        material = rng.integers(0, 2, num_agents)
+        caps = rng.choice([0.0, 0.1, 0.2, 0.3, 0.4, 0.5], (num_agents, 2))
+        payload = np.zeros((num_agents, 2))
+        payload[loaded, material[loaded]] = caps[loaded, material[loaded]]
+        states.append(MiningState(
+            agent_pos=jnp.asarray(rng.uniform(-1, 1, (num_agents, 2)), jnp.float32),
+            agent_vel=jnp.zeros((num_agents, 2)), payload=jnp.asarray(payload, jnp.float32),
+            quota=jnp.asarray(-rng.choice([0.0, 0.2, 0.4, 0.6, 0.8], 2), jnp.float32),
+            capabilities=jnp.asarray(caps, jnp.float32), makespan=jnp.asarray(50), step=jnp.asarray(0)))
+    return states
+
+
+def _capacity_oracle(state):
+    """Plain Python: each robot's material under "best quota score, then most capacity sent, then the least summed
+    distance of the empty robots to their deposits' half-way points, then the lowest split code"; returns each
+    robot's target point."""
+    pos, caps = np.asarray(state.agent_pos, float), np.asarray(state.capabilities, float)
+    quota, empty = np.asarray(state.quota, float), ~np.asarray(state.payload).any(-1)
+    n, best = len(pos), None
+    for code in range(2 ** n):
+        split = [(code >> i) & 1 for i in range(n)]  # 1 = lumber
+        lumber = sum(caps[i, 1] for i in range(n) if split[i])
+        concrete = sum(caps[i, 0] for i in range(n) if not split[i])
+        score = min(lumber, -quota[1]) + min(concrete, -quota[0])
+        travel = sum(float(np.hypot(*(pos[i] - 0.5 * LANDMARK_POS[split[i]]))) for i in range(n) if empty[i])
+        key = (-round(score, 5), -round(lumber + concrete, 5), round(travel, 5), code)
+        if best is None or key < best[0]:
+            best = (key, split)
+    return 0.5 * LANDMARK_POS[np.where(empty, best[1], 2)]  # empty: its deposit's half-way point; loaded: the site's
+
+
+def test_mining_expert_breaks_ties_by_capacity_sent_then_distance():
+    _assert_expert_steers_to("mining", _random_mining_states(40), _capacity_oracle, tie_break="capacity")
+    with pytest.raises(ValueError, match="tie_break must be one of"):
+        cashmarl.expert_policy("mining", tie_break="arrival")
+
+
+def test_mining_capacity_tie_break_follows_the_robots_not_their_numbers():
+    changed = _renumbering_changes("mining", ("capacity", "index"), _random_mining_states(60, seed=1),
+                                   ("agent_pos", "agent_vel", "capabilities", "payload"))
+    assert changed["capacity"] == 0 and changed["index"] > 3
 
 
 @pytest.mark.timeout(240)

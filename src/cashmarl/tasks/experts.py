@@ -25,6 +25,7 @@ from cashmarl.tasks.mining import LANDMARK_POS, SITE
 _MAX_ASSIGNMENTS = 1 << 20
 ASSIGNMENTS = ("all", "reference")
 TIE_BREAKS = ("index", "arrival")
+MINING_TIE_BREAKS = ("index", "capacity")
 
 
 def set_partitions(items: list, num_blocks: int) -> list[list[list]]:
@@ -127,17 +128,30 @@ def firefighting_expert(assignment: str = "all", tie_break: str = "arrival"):
     return policy
 
 
-def mining_expert():
+def mining_expert(tie_break: str = "index"):
     """The Mining expert: split the team between materials to best cover the remaining quotas, then shuttle.
 
     Every split ``b in {0,1}^N`` (1 = lumber) scores ``min(sum_{b=1} lumber_cap, -quota_lumber) + min(sum_{b=0}
-    concrete_cap, -quota_concrete)`` over all robots, loaded ones included; lowest index wins ties (all concrete
-    once both quotas are met). An empty robot heads for its material's deposit, a loaded one for the site; the
-    target point is half-way from the origin to the landmark (the reference's quirk; ref. 45).
+    concrete_cap, -quota_concrete)`` over all robots, loaded ones included. Several splits often score alike;
+    ``tie_break`` picks among them:
+
+    * ``"index"`` (default): the lowest split index, the reference's rule (all concrete once both quotas are met);
+      about 6% of the states along expert episodes get labels that change when the robots are renumbered.
+    * ``"capacity"``: the split that sends the most capacity in all (each robot rather to the material it carries
+      more of), then the least summed distance of the empty robots to their deposits' target points, then the
+      lowest index. A function of capabilities, payloads and positions, so renumbering the robots renumbers the
+      actions. DAgger's learner fits the training teams better with it but generalises worse (docs/learning.md,
+      D20), so it is not the default.
+
+    An empty robot heads for its material's deposit, a loaded one for the site; the target point is half-way from
+    the origin to the landmark (the reference's quirk; ref. 45).
 
     Returns:
       ``policy(key, state) -> {agent_i: int32 action}``, jit- and vmap-able.
     """
+    if tie_break not in MINING_TIE_BREAKS:
+        raise ValueError(f"tie_break must be one of {MINING_TIE_BREAKS}, got {tie_break!r}")
+    targets = 0.5 * jnp.asarray(LANDMARK_POS)  # the half-way points (ref. 45)
 
     def policy(key, state):
         del key  # deterministic
@@ -148,11 +162,18 @@ def mining_expert():
         lumber = splits @ state.capabilities[:, 1]
         concrete = (1.0 - splits) @ state.capabilities[:, 0]
         score = jnp.minimum(lumber, -state.quota[1]) + jnp.minimum(concrete, -state.quota[0])
-        material = splits[jnp.argmax(score)].astype(jnp.int32)
         empty_handed = jnp.all(state.payload == 0, axis=-1)
+        if tie_break == "capacity":
+            sent = jnp.where(score >= jnp.max(score), lumber + concrete, -jnp.inf)
+            to_deposit = jnp.linalg.norm(state.agent_pos[:, None, :] - targets[None, :SITE, :], axis=-1)  # [N, 2]
+            travel = ((splits * to_deposit[:, 1] + (1.0 - splits) * to_deposit[:, 0])
+                      @ empty_handed.astype(jnp.float32))
+            best = jnp.argmin(jnp.where(sent >= jnp.max(sent), travel, jnp.inf))
+        else:
+            best = jnp.argmax(score)
+        material = splits[best].astype(jnp.int32)
         landmark = jnp.where(empty_handed, material, SITE)
-        target = 0.5 * jnp.asarray(LANDMARK_POS)[landmark]
-        actions = mpe.greedy_direction_actions(state.agent_pos, target)
+        actions = mpe.greedy_direction_actions(state.agent_pos, targets[landmark])
         return {f"agent_{i}": actions[i] for i in range(num_agents)}
 
     return policy

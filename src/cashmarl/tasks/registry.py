@@ -296,7 +296,8 @@ def _register_builtin_tasks() -> None:
         label="Firefighting", draw=drawing.draw_firefighting, aliases=("fire", "simple_fire"),
     )
     register_task(
-        "mining", Mining, teams=packaged_team_tables("mining", (4, 12)), expert=experts.mining_expert, label="Mining",
+        "mining", Mining, teams=packaged_team_tables("mining", (4, 12)), expert=experts.mining_expert,
+        reference_expert_options={"tie_break": "index"}, label="Mining",
         draw=drawing.draw_mining, aliases=("transport", "simple_transport", "hmt"),
     )
     # The Robotarium tasks: their tables are capability-set files, read by the classes' own resolve_teams.
