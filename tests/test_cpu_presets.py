@@ -26,10 +26,12 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         assert (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim) == (32, 16)  # the paper's widths
     if algo == "qmix":
         assert cpu.algorithm == paper.algorithm  # only the budget differs
-    if algo == "dagger":  # Mining's own widths and gradient steps (docs/learning.md, rows D1-D6)
+    if algo == "dagger":  # the wider learner, half the gradient steps (docs/learning.md, rows D1-D6, DF6-DF9)
         rnn = build_config(algo, task, "rnn-exp", preset_name="cpu").network.hidden_dim
         widths = (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim, rnn, cpu.algorithm.updates_per_iteration)
-        assert widths == ((128, 64, 256, 50) if task == "mining" else (32, 16, 64, 100))
+        assert widths == (128, 64, 256, 50)
+        narrow = build_config(algo, "material_transport", "cash", preset_name="cpu")  # the other tasks' default
+        assert (narrow.network.hidden_dim, narrow.algorithm.updates_per_iteration) == (32, 100)
         assert paper.network.hidden_dim == 2048 and paper.algorithm.updates_per_iteration == 100
     # Firefighting's cpu presets train on the teams that can cover both fires (learning.md F3, DF2); paper: the pool
     assert paper.task.train_teams == "train"
@@ -132,8 +134,10 @@ def test_cpu_preset_improves_the_greedy_return_on_a_tiny_task(algo, rendezvous):
     # 32/16), small enough as it is. QMIX keeps the paper's hyperparameters: ε still anneals over 800k transitions,
     # so the replay holds near-random behaviour, which the greedy policy learns from off-policy; nothing is shortened
     # but the budget (over which QMIX and MAPPO decay their learning rates) and DAgger's iterations (its run length).
-    # DAgger's Mining preset is wider (128/64) than its other tasks' (32/16); the narrow one keeps this test fast.
-    cpu = config_lib.algorithm_entry(algo).presets["cpu"]("firefighting" if algo == "dagger" else "mining", "cash")
+    # DAgger's Firefighting and Mining presets are wider (128/64) than its other tasks' (32/16); the narrow one
+    # (Material Transport's) keeps this test fast.
+    cpu = config_lib.algorithm_entry(algo).presets["cpu"]("material_transport" if algo == "dagger" else "mining",
+                                                          "cash")
     algorithm_section = dict(cpu.get("algorithm", {}))
     if algo == "dagger":
         algorithm_section["iterations"] = 1
