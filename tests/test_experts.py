@@ -7,7 +7,7 @@ import pytest
 
 import cashmarl
 from cashmarl.tasks import mpe
-from cashmarl.tasks.experts import fire_assignments, rollout_success, set_partitions
+from cashmarl.tasks.experts import fire_assignments, first_best, rollout_success, set_partitions
 from cashmarl.tasks.firefighting import FirefightingState
 from cashmarl.tasks.mining import LANDMARK_POS, MiningState
 
@@ -40,6 +40,13 @@ def test_all_assignments_list_the_reference_ones_first():
     assert fire_assignments(12, 2, "all").shape == (4096, 12)
     with pytest.raises(ValueError):
         fire_assignments(3, 2, "best")
+
+
+def test_first_best_breaks_ties_key_by_key_then_by_index():
+    score = jnp.array([1.0, 3.0, 3.0, 3.0, 2.0])
+    assert int(first_best(score)) == 1  # as argmax
+    assert int(first_best(score, jnp.array([0.0, 5.0, 4.0, 4.0, 0.0]))) == 2  # lowest key among the best
+    assert int(first_best(score, jnp.array([0.0, 5.0, 4.0, 4.0, 0.0]), jnp.array([0.0, 0.0, 2.0, 1.0, 0.0]))) == 3
 
 
 def test_steering_rule_ties_and_target():

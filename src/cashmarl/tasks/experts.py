@@ -49,6 +49,16 @@ def set_partitions(items: list, num_blocks: int) -> list[list[list]]:
     return partitions
 
 
+def first_best(score: jax.Array, *tie_breaks: jax.Array) -> jax.Array:
+    """Index of the highest ``score``; a tie goes to the lowest value of each ``tie_breaks`` array (same shape) in
+    turn, then to the lowest index. Both experts choose their plan with it."""
+    chosen = score >= jnp.max(score)
+    for key in tie_breaks:
+        masked = jnp.where(chosen, key, jnp.inf)
+        chosen = masked <= jnp.min(masked)
+    return jnp.argmax(chosen)
+
+
 @functools.lru_cache(maxsize=None)
 def fire_assignments(num_agents: int, num_fires: int, assignment: str = "all") -> np.ndarray:
     """``[A, N]`` int32 candidate robot→fire assignments, in tie-breaking order.
@@ -117,10 +127,9 @@ def firefighting_expert(assignment: str = "all", tie_break: str = "arrival"):
             distance = jnp.linalg.norm(state.agent_pos[:, None, :] - state.fire_pos[None, :, :], axis=-1)  # [N, L]
             to_edge = jnp.maximum(distance - state.fire_radius[None, :], 0.0)
             arrival = jnp.einsum("anl,nl->an", sends, to_edge) / state.capabilities[None, :, ACCELERATION]
-            last = jnp.where(score >= jnp.max(score), jnp.max(arrival, axis=-1), jnp.inf)
-            best = jnp.argmin(jnp.where(last <= jnp.min(last), jnp.sum(arrival, axis=-1), jnp.inf))
+            best = first_best(score, jnp.max(arrival, axis=-1), jnp.sum(arrival, axis=-1))
         else:
-            best = jnp.argmax(score)
+            best = first_best(score)
         chosen = jnp.asarray(table)[best]
         actions = mpe.greedy_direction_actions(state.agent_pos, state.fire_pos[chosen])
         return {f"agent_{i}": actions[i] for i in range(num_agents)}
@@ -164,13 +173,12 @@ def mining_expert(tie_break: str = "index"):
         score = jnp.minimum(lumber, -state.quota[1]) + jnp.minimum(concrete, -state.quota[0])
         empty_handed = jnp.all(state.payload == 0, axis=-1)
         if tie_break == "capacity":
-            sent = jnp.where(score >= jnp.max(score), lumber + concrete, -jnp.inf)
             to_deposit = jnp.linalg.norm(state.agent_pos[:, None, :] - targets[None, :SITE, :], axis=-1)  # [N, 2]
             travel = ((splits * to_deposit[:, 1] + (1.0 - splits) * to_deposit[:, 0])
                       @ empty_handed.astype(jnp.float32))
-            best = jnp.argmin(jnp.where(sent >= jnp.max(sent), travel, jnp.inf))
+            best = first_best(score, -(lumber + concrete), travel)
         else:
-            best = jnp.argmax(score)
+            best = first_best(score)
         material = splits[best].astype(jnp.int32)
         landmark = jnp.where(empty_handed, material, SITE)
         actions = mpe.greedy_direction_actions(state.agent_pos, targets[landmark])
