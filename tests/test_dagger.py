@@ -162,9 +162,10 @@ def test_cpu_preset_keeps_the_paper_parameter_ratio(task):
     cpu_ratio = count("cash", dagger.cpu_preset) / count("rnn-exp", dagger.cpu_preset)
     assert 0.39 < paper_ratio < 0.41
     assert abs(cpu_ratio - paper_ratio) < 0.06
-    # Small enough for a CPU; Mining's preset is wider (CASH 128/64 vs RNN 256: 164,549 / 402,949, ratio 0.41).
-    assert count("rnn-exp", dagger.cpu_preset) < (500_000 if task == "mining" else 50_000)
-    assert (count("cash", dagger.cpu_preset) > 100_000) == (task == "mining")
+    # Small enough for a CPU: CASH 128/64 vs RNN 256 on both tasks (Mining: 164,549 / 402,949, ratio 0.41;
+    # Firefighting's observation is smaller), a hundredth of the paper's widths.
+    assert 100_000 < count("cash", dagger.cpu_preset) < count("rnn-exp", dagger.cpu_preset) < 500_000
+    assert count("rnn-exp", dagger.cpu_preset) < count("rnn-exp", dagger.paper_preset) / 100
 
 
 # ---------------------------------------------------------------------------------------------------------------
