@@ -99,8 +99,8 @@ def firefighting_expert(assignment: str = "all", tie_break: str = "arrival"):
       edge over its acceleration capability). A function of positions, fires and capabilities only, so
       renumbering the robots renumbers the actions (docs/dagger.md, "The Firefighting expert's ties").
     * ``"index"``: the first in :func:`fire_assignments`' order, the reference's rule: robot 0's group goes to fire
-      0 whatever the geometry, so on 55% of training starts the labels change when the robots are renumbered,
-      which a robot's observation does not show.
+      0 whatever the geometry, so on 55% of the feasible training teams' starts the labels change when the robots
+      are renumbered, which a robot's observation does not show.
 
     Exact ties left after ``"arrival"`` go to the first in that order.
 
