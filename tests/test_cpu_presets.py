@@ -26,10 +26,10 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         assert (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim) == (32, 16)  # the paper's widths
     if algo == "qmix":
         assert cpu.algorithm == paper.algorithm  # only the budget differs
-    if algo == "dagger":  # the wider learner, half the gradient steps (docs/learning.md, rows D1-D6, DF6-DF9)
+    if algo == "dagger":  # the wider learner; Mining with half the gradient steps (learning.md, D1-D6, DF6-DF11)
         rnn = build_config(algo, task, "rnn-exp", preset_name="cpu").network.hidden_dim
         widths = (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim, rnn, cpu.algorithm.updates_per_iteration)
-        assert widths == (128, 64, 256, 50)
+        assert widths == (128, 64, 256, {"mining": 50, "firefighting": 100}[task])
         narrow = build_config(algo, "material_transport", "cash", preset_name="cpu")  # the other tasks' default
         assert (narrow.network.hidden_dim, narrow.algorithm.updates_per_iteration) == (32, 100)
         assert paper.network.hidden_dim == 2048 and paper.algorithm.updates_per_iteration == 100
