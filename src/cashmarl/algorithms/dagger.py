@@ -360,8 +360,7 @@ class DAgger:
         )
         self.averager = optax.ema(algo.param_ema, debias=True) if algo.param_ema > 0 else None
         self.greedy = rollout.greedy_policy(self.agent_network)
-        self._evaluate = rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, config.run.eval_episodes,
-                                                        validation_env=rollout.validation_env(config.task))
+        self._evaluate = rollout.config_evaluator(config, self.env, self.test_env, self.agent_network)
 
     # ---- collection and learning
     def _collect(self, params, beta, key, rounds, learner_acts, team):

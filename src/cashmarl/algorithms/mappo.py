@@ -672,10 +672,7 @@ class MAPPO:
     # ----------------------------------------------------------------------------------------------- evaluate
     def evaluate(self, state: MAPPOState, key: jax.Array, episodes: int | None = None) -> dict:
         """Greedy (mode) evaluation on training (ID) and test (OOD) teams; pure, vmappable over seeds."""
-        episodes = episodes or self.config.run.eval_episodes
-        validation = shared_rollout.validation_env(self.config.task)
-        evaluator = shared_rollout.make_id_ood_evaluator(self.env, self.test_env, self.greedy, episodes,
-                                                          validation_env=validation)
+        evaluator = shared_rollout.config_evaluator(self.config, self.env, self.test_env, self.actor, episodes)
         return evaluator(state.actor_params, key, self.team(state))
 
     def policy(self):

@@ -170,10 +170,7 @@ class QMIX:
         )
         # jit (one seed, never vmapped): one compile instead of hundreds of tiny op-by-op kernels per seed.
         self._init_jit = jax.jit(self._init_state)
-        self.evaluator = rollout.make_id_ood_evaluator(
-            self.train_env, self.test_env, rollout.greedy_policy(self.agent_network), config.run.eval_episodes,
-            validation_env=rollout.validation_env(config.task),
-        )
+        self.evaluator = rollout.config_evaluator(config, self.train_env, self.test_env, self.agent_network)
 
     # ------------------------------------------------------------------------------------------------ state
     def _example_episode(self):

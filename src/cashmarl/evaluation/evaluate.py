@@ -359,20 +359,11 @@ class _Evaluator:
     def __init__(self, env, network, episodes: int, independent: bool, change=None):
         self.env, self.network, self.episodes, self.change = env, network, episodes, change
         policy = rollout.greedy_policy(network)
-        kind = network.config.head  # "q": softmax over Q-values (paper); "logits": the policy's distribution
-        steps = env.max_steps
 
         def one_seed(params, key, teams):
             played = rollout.rollout_episodes(env, policy, params, key, episodes, teams=teams, keep_inputs=True)
             metrics = rollout.episode_metrics(played)
-            resets = jnp.zeros((steps, episodes), bool).at[0].set(True)
-            start = network.initial_carry((episodes,))
-            if independent:
-                value, matrix = snd_lib.snd_independent(network.unroll, params, start, played.inputs, resets, kind=kind)
-            else:
-                # SND on the rollout's own observations, each robot with the recurrent state it had before acting.
-                carries, _ = snd_lib.hidden_states_before(network.step, params, start, played.inputs, resets)
-                value, matrix = snd_lib.snd(network.step, params, carries, played.inputs, kind=kind)
+            value, matrix = snd_lib.network_snd(network, params, played.inputs, independent)
             return metrics, value, matrix
 
         self._program = jax.jit(jax.vmap(one_seed))

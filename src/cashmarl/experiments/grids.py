@@ -173,7 +173,8 @@ class Experiment:
       name: CLI name; title: heading of the report.
       algorithms, tasks, variants: the grid.
       metrics: table columns (keys of :data:`METRICS`), repeated per task.
-      curves: ``metrics.csv`` columns plotted as learning curves (those a run does not log are skipped).
+      curves: ``metrics.csv`` columns plotted as learning curves (those a run does not log are skipped); an
+        ``…/snd`` curve turns on ``run.eval_snd`` in every cell.
       fixed_teams: train every variant on one fixed team per seed (the INDV setup, paper §"CASH vs INDV").
       num_agents, neighbours: team size / k-NN observation (the 12-robot experiment; the Robotarium experiments train
         4-robot teams observing their 3 nearest teammates, so that the same policies run on 12 robots).
@@ -586,6 +587,8 @@ def _experiment_overrides(experiment: Experiment, cell: Cell, budget: str) -> di
         task["neighbours"] = experiment.neighbours
     if task:
         overrides["task"] = task
+    if any(curve.endswith("/snd") for curve in experiment.curves):
+        overrides["run"] = {"eval_snd": True}  # the SND curve needs SND at every periodic evaluation
     if cell.variant.network:
         overrides["network"] = dict(cell.variant.network)
     if experiment.num_agents is not None and experiment.num_agents >= 12 and budget != "smoke":

@@ -189,6 +189,10 @@ class RunConfig:
     only at the start and the end."""
     eval_episodes: int = 32
     """Greedy episodes per evaluation, per team set and seed (reference 32)."""
+    eval_snd: bool = False
+    """Also log SND (behavioural diversity, docs/evaluation.md) of every periodic evaluation's episodes, per team
+    set (``eval_id/snd``, ``eval_ood/snd``, ...), for SND learning curves (the paper's Figure ps-ablation). Costs one
+    extra network pass per robot over the evaluation episodes; False = success and returns only (the default)."""
     stop_metric: str = ""
     """Stop early at the first evaluation where the mean over seeds of this evaluation metric (e.g.
     'eval_ood/success') reaches ``stop_at``; '' = always train the whole budget. The learning-rate and exploration
