@@ -153,6 +153,111 @@ def test_a_run_of_another_config_is_refused(one_cell, capsys):
     assert sorted(p.name for p in out.rglob("*")) == before
 
 
+def _copy_without_runs(out, destination):
+    """What is committed of a report folder: everything but ``runs/`` (run folders and checkpoints)."""
+    import shutil
+
+    shutil.copytree(out, destination, ignore=lambda folder, names: ["runs"] if folder == str(out) else [])
+    assert not (destination / "runs").exists()
+    return destination
+
+
+def test_a_report_folder_without_its_runs_resumes_from_the_evaluation_records(one_cell, tmp_path):
+    """The committed part of a report folder (no ``runs/``) is enough on another machine: a finished cell is reused
+    from ``evals/<cell>.json`` (config, revision and curves travel with it), nothing is trained, and the table is
+    the same."""
+    out, cell, _ = one_cell
+    record = json.loads((out / "evals" / f"{cell.name}.json").read_text())
+    from cashmarl.io import source_revision
+    from cashmarl.training import config as config_lib
+
+    assert record["revision"] == source_revision()
+    assert config_lib.from_dict(record["config"]) == grids.train_config(cell, "smoke")
+    assert {"train/team_return", "eval_ood/success", "eval_ood/snd"} <= set(record["curves"])
+    assert set(record["curves"]["eval_ood/success"]) == {"0", "1"}  # both seeds
+
+    moved = _copy_without_runs(out, tmp_path / "moved")
+    again = reproduce.reproduce("table1", "smoke", moved, algorithms=["qmix"], variants=["cash"], log=lambda m: None)
+    assert again.actions == {cell.name: "recorded"}
+    assert not any((moved / "runs").iterdir())  # nothing trained
+    assert (moved / "table1.csv").read_text() == (out / "table1.csv").read_text()
+    assert (moved / "table1_qmix_firefighting_curves.png").read_bytes()[:8] == PNG_SIGNATURE
+    assert "reused from their evaluation records" in (moved / "table1.md").read_text()
+    # the record alone also counts as finished for --finished-only
+    partial = reproduce.reproduce("table1", "smoke", moved, algorithms=["qmix"], finished_only=True,
+                                  log=lambda m: None)
+    assert partial.actions == {cell.name: "recorded"}
+
+
+@pytest.mark.parametrize("damage", ["other-config", "no-config", "short-budget", "fewer-episodes"])
+def test_a_record_that_does_not_match_the_cell_is_not_reused(one_cell, tmp_path, damage):
+    out, cell, _ = one_cell
+    moved = _copy_without_runs(out, tmp_path / "moved")
+    path = moved / "evals" / f"{cell.name}.json"
+    record = json.loads(path.read_text())
+    if damage == "other-config":
+        record["config"]["algorithm"]["lr"] *= 2
+    elif damage == "no-config":
+        del record["config"]
+    elif damage == "short-budget":
+        record["env_steps"] -= 1
+    else:
+        record["episodes"] -= 1
+    path.write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="no cell of table1"):
+        reproduce.reproduce("table1", "smoke", moved, algorithms=["qmix"], variants=["cash"], finished_only=True,
+                            log=lambda m: None)
+
+
+def test_logging_only_fields_do_not_make_another_config(one_cell, tmp_path):
+    """A run folder that differs only in what the run logs (run.eval_snd, progress, ...) holds the same result: it
+    is not refused, as a run of another config is."""
+    import shutil
+
+    out, cell, _ = one_cell
+    copy = tmp_path / "copy"
+    shutil.copytree(out / "runs", copy / "runs")
+    config_path = copy / "runs" / cell.name / "config.yaml"
+    text = config_path.read_text()
+    assert "eval_snd: true" in text and "tensorboard: false" in text
+    config_path.write_text(text.replace("eval_snd: true", "eval_snd: false").replace("tensorboard: false",
+                                                                                     "tensorboard: true"))
+    reproduce.prepare("table1", "smoke", copy, algorithms=["qmix"], variants=["cash"])  # no error
+    config_path.write_text(text.replace("eval_interval: 0", "eval_interval: 100"))
+    with pytest.raises(ValueError, match="different config"):
+        reproduce.prepare("table1", "smoke", copy, algorithms=["qmix"], variants=["cash"])
+
+
+def test_an_older_record_is_completed_from_the_run_folder_here(one_cell, tmp_path):
+    """A record written before records kept the run's config, revision and curves gets them from the run folder,
+    without evaluating again."""
+    import shutil
+
+    out, cell, _ = one_cell
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    eval_path = copy / "evals" / f"{cell.name}.json"
+    full = json.loads(eval_path.read_text())
+    eval_path.write_text(json.dumps({k: v for k, v in full.items() if k not in ("config", "revision", "curves")}))
+    again = reproduce.reproduce("table1", "smoke", copy, algorithms=["qmix"], variants=["cash"], log=lambda m: None)
+    assert again.actions == {cell.name: "reused"}
+    assert json.loads(eval_path.read_text()) == full
+
+
+def test_curves_are_thinned_to_bin_means():
+    points = [[float(10 * i), float(i % 7)] for i in range(450)]
+    thinned = reproduce._thin(points)
+    assert len(thinned) == reproduce.CURVE_POINTS
+    start = 0
+    for timestep, value in thinned:  # contiguous bins of 3 or 2 points (450 = 50 x 3 + 150 x 2), in order
+        size = 3 if start < 150 else 2
+        chunk = points[start:start + size]
+        assert timestep == chunk[-1][0] and value == pytest.approx(sum(v for _, v in chunk) / size)
+        start += size
+    assert start == 450
+    assert reproduce._thin(points[:5]) == points[:5]
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [

@@ -143,7 +143,7 @@ def test_an_experiment_whose_layout_leaves_out_a_varying_key_is_refused():
 _FAKE = {"cash": 3.0, "rnn-exp": 2.0, "rnn-imp": 1.0}
 
 
-def _fake_evaluation(cell, run_dir, eval_path, episodes, conditions, log):
+def _fake_evaluation(cell, run_dir, eval_path, episodes, conditions, log, curves=()):
     level = _FAKE[cell.variant.name]
     metrics = {"team_return": 10 * level, "makespan": 80 - level, "collision": 0.1 * (4 - level),
                "material_delivered": 0.2 * level, "prey_captured": 0.25 * level, "success": 0.0, "snd": 0.0}

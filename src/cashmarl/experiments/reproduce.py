@@ -13,10 +13,15 @@ metrics and SND on the same rollouts), and writes
 * ``DIR/<experiment>.csv`` — the same table, machine-readable; ``DIR/<experiment>_params.csv`` — parameter counts;
 * ``DIR/<experiment>_<algo>_<task>_curves.png`` — learning curves from the runs' ``metrics.csv`` (band = ± std over
   seeds) and ``DIR/<experiment>_params.png`` — parameter counts;
-* ``DIR/evals/<cell>.json`` — each cell's evaluation (reused while the run's checkpoint is unchanged).
+* ``DIR/evals/<cell>.json`` — each cell's evaluation (reused while the run's checkpoint is unchanged), with the
+  run's config, the commit that finished it and its learning curves (thinned to :data:`CURVE_POINTS` per seed).
 
 Resumable: a run folder with ``final_eval.json`` is reused as it is, a partial one (killed) is resumed from its
-newest checkpoint, a missing one is trained; a folder holding a run of another config is an error (one line).
+newest checkpoint, a missing one is trained; a folder holding a run of another config is an error (one line). A cell
+whose run folder is not here but whose ``evals/<cell>.json`` records a finished run of the same config is reused
+from that record: ``DIR`` without ``DIR/runs/`` (what is committed of it) resumes on another machine, training only
+the cells it lacks. Configs that differ only in what a run logs (``LOGGING_FIELDS``, e.g. ``run.eval_snd``) count as
+the same.
 Every report file is written atomically; nothing is written before the arguments have been checked.
 
 References:
@@ -35,6 +40,8 @@ import sys
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from cashmarl.experiments import grids
 from cashmarl.io import atomic_write_text, check_output_dir, source_revision, write_json_atomic
 
@@ -43,7 +50,8 @@ __all__ = ["ReproduceResult", "reproduce", "prepare"]
 
 @dataclasses.dataclass
 class ReproduceResult:
-    """What :func:`reproduce` did: the files it wrote and, per cell, ``"trained"``, ``"resumed"`` or ``"reused"``."""
+    """What :func:`reproduce` did: the files it wrote and, per cell, ``"trained"``, ``"resumed"``, ``"reused"`` (its
+    finished run folder) or ``"recorded"`` (its evaluation record alone, :func:`_published`)."""
 
     files: list
     actions: dict
@@ -78,9 +86,9 @@ def prepare(experiment: str, budget: str, out, *, algorithms=None, tasks=None, v
             from cashmarl.training import rundir as rundir_lib
 
             _, existing = rundir_lib.open_existing(run_dir)
-            if existing != config:
-                key, had, wants = config_lib.config_differences(config_lib.to_dict(existing),
-                                                                config_lib.to_dict(config))[0]
+            differences = config_lib.result_differences(config_lib.to_dict(existing), config_lib.to_dict(config))
+            if differences:  # a run that differs in what it logs only (LOGGING_FIELDS) is the same result
+                key, had, wants = differences[0]
                 raise ValueError(
                     f"{run_dir} holds a run with a different config ({key}: {had!r} there, {wants!r} now; another "
                     "budget, --seeds or a changed preset); delete it or choose another --out"
@@ -126,23 +134,67 @@ def _condition_teams(config, condition: grids.Condition):
     return resolve_teams(spec, config.task.name, condition.num_agents)
 
 
-def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, conditions: tuple[str, ...], log) -> dict:
-    """``{"params": int, "update": int, "evals": {condition: summary}}``, cached in ``eval_path``; an evaluation
-    under a condition already in the file (same checkpoint and episodes) is kept, a missing one added."""
+def _read_record(eval_path: Path) -> dict | None:
+    try:
+        record = json.loads(eval_path.read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
+
+
+def _json_form(data):
+    return json.loads(json.dumps(data))
+
+
+def _published(config, eval_path: Path, episodes: int, conditions: tuple[str, ...]) -> dict | None:
+    """The cell's evaluation record if it stands for a finished run of ``config`` on its own, without the run
+    folder: it names the run's config (the same result as ``config``:
+    :func:`~cashmarl.training.config.result_differences`), the whole budget, the same episodes and every condition.
+    That is how a report folder resumes on another machine, e.g. from its committed copy in ``docs/results/``
+    (run folders and checkpoints are never committed). Else None."""
+    from cashmarl.training import config as config_lib
+
+    record = _read_record(eval_path)
+    if record is None or not isinstance(record.get("config"), dict):
+        return None
+    if record.get("episodes") != episodes or not set(conditions) <= set(record.get("evals") or {}):
+        return None
+    if not isinstance(record.get("env_steps"), int) or record["env_steps"] < config.run.total_timesteps:
+        return None
+    if config_lib.result_differences(record["config"], _json_form(config_lib.to_dict(config))):
+        return None
+    return record
+
+
+def _run_facts(run_dir: Path, trained, columns: tuple[str, ...]) -> dict:
+    """What a cell's evaluation record keeps of its run, so that the record stands for it without the folder: the
+    run's config, the commit that finished it and its learning curves (:func:`_curves_of`)."""
+    from cashmarl.training import config as config_lib
+    from cashmarl.training import engine, rundir as rundir_lib
+
+    final = engine.finished_eval(rundir_lib.RunDir(run_dir), trained.config) or {}
+    return {"config": _json_form(config_lib.to_dict(trained.config)), "revision": final.get("revision"),
+            "curves": _curves_of(run_dir / "metrics.csv", columns)}
+
+
+def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, conditions: tuple[str, ...], log,
+                   curves: tuple[str, ...] = ()) -> dict:
+    """``{"params": int, "update": int, "evals": {condition: summary}, "config", "revision", "curves"}``, cached in
+    ``eval_path``; an evaluation under a condition already in the file (same checkpoint and episodes) is kept, a
+    missing one added. ``curves``: the ``metrics.csv`` columns the record keeps (:func:`_run_facts`)."""
     from cashmarl.evaluation import evaluate as evaluate_lib
     from cashmarl.networks.params import count_params
 
     trained = evaluate_lib.load_run(run_dir)
     evals: dict = {}
-    if eval_path.exists():
-        try:
-            cached = json.loads(eval_path.read_text())
-        except (OSError, json.JSONDecodeError):
-            cached = None
-        if cached and cached.get("update") == trained.update and cached.get("episodes") == episodes:
-            evals = dict(cached.get("evals", {}))
-            if set(conditions) <= set(evals):
-                return cached
+    cached = _read_record(eval_path)
+    if cached and cached.get("update") == trained.update and cached.get("episodes") == episodes:
+        evals = dict(cached.get("evals", {}))
+        if set(conditions) <= set(evals):
+            if not {"config", "revision", "curves"} <= set(cached):  # a record of an older cashmarl: complete it
+                cached = {**cached, **_run_facts(run_dir, trained, curves)}
+                write_json_atomic(eval_path, cached)
+            return cached
     missing = [name for name in conditions if name not in evals]
     log(f"{cell.name}: evaluating under {', '.join(grids.CONDITIONS[c].label for c in missing)} ({episodes} "
         "episodes per seed)")
@@ -162,28 +214,47 @@ def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, conditio
         "episodes": episodes,
         "params": count_params(trained.seed_params(0)),
         "evals": evals,
+        **_run_facts(run_dir, trained, curves),
     }
     write_json_atomic(eval_path, record)
     return record
 
 
-def _curve_rows(cell, metrics_path: Path, columns: tuple[str, ...]) -> list[dict]:
-    """Tidy rows ``{architecture, seed, timestep, metric, value}`` from a run's metrics.csv (wide, per seed)."""
-    if not metrics_path.exists():
-        return []
-    rows = []
-    with open(metrics_path, newline="") as handle:
-        for line in csv.DictReader(handle):
-            for column in columns:
-                raw = line.get(column, "")
-                if raw in ("", None):
-                    continue
-                value = float(raw)
-                if math.isnan(value):
-                    continue
-                rows.append({"architecture": cell.variant.label, "seed": int(line["seed"]),
-                             "timestep": float(line["env_steps"]), "metric": column, "value": value})
-    return rows
+CURVE_POINTS = 200
+"""Points per seed and metric that a cell's record keeps of a learning curve: a longer series (the training return,
+logged every update) is averaged over contiguous bins of updates, each bin at its last env step. Evaluation curves
+(one point per periodic evaluation) are kept whole. The report plots these points, whether the run folder is here
+or not."""
+
+
+def _thin(points: list) -> list:
+    if len(points) <= CURVE_POINTS:
+        return points
+    bins = np.array_split(np.arange(len(points)), CURVE_POINTS)
+    return [[points[b[-1]][0], float(np.mean([points[i][1] for i in b]))] for b in bins]
+
+
+def _curves_of(metrics_path: Path, columns: tuple[str, ...]) -> dict:
+    """``{metric: {seed: [[env_steps, value], ...]}}`` of a run's metrics.csv (wide, per seed), thinned to
+    :data:`CURVE_POINTS`; metrics the run did not log are absent."""
+    series: dict = {}
+    if metrics_path.exists():
+        with open(metrics_path, newline="") as handle:
+            for line in csv.DictReader(handle):
+                for column in columns:
+                    raw = line.get(column, "")
+                    if raw in ("", None) or math.isnan(value := float(raw)):
+                        continue
+                    series.setdefault(column, {}).setdefault(line["seed"], []).append([float(line["env_steps"]),
+                                                                                        value])
+    return {metric: {seed: _thin(points) for seed, points in by_seed.items()} for metric, by_seed in series.items()}
+
+
+def _curve_rows(cell, curves: dict) -> list[dict]:
+    """Tidy rows ``{architecture, seed, timestep, metric, value}`` of a record's curves (:func:`_curves_of`)."""
+    return [{"architecture": cell.variant.label, "seed": int(seed), "timestep": timestep, "metric": metric,
+             "value": value}
+            for metric, by_seed in curves.items() for seed, points in by_seed.items() for timestep, value in points]
 
 
 _CURVE_LABELS = {
@@ -284,8 +355,8 @@ def _revision_notes(out: Path, planned) -> list[str]:
     report: a report resumed over several sittings may reuse cells that older commits trained."""
     by_revision: dict[str, list[str]] = {}
     for cell, config in planned:
-        final = _final_eval(config, out / "runs" / cell.name) or {}
-        revision = final.get("revision")
+        final = _final_eval(config, out / "runs" / cell.name) or _read_record(out / "evals" / f"{cell.name}.json")
+        revision = (final or {}).get("revision")
         by_revision.setdefault(revision or "an unrecorded commit (before revisions were recorded)", []).append(
             cell.name)
     if list(by_revision) == [source_revision()]:
@@ -355,25 +426,38 @@ def reproduce(
     log = log or _log_default
     spec, planned, out = prepare(experiment, budget, out, algorithms=algorithms, tasks=tasks, variants=variants,
                                  seeds=seeds)
+    episodes = grids.eval_episodes(budget, spec)
+    conditions = grids.experiment_conditions(spec)
+
+    def published(cell, config):  # a finished run folder here wins over a record of one
+        if _finished(config, out / "runs" / cell.name):
+            return None
+        return _published(config, out / "evals" / f"{cell.name}.json", episodes, conditions)
+
     grid_size, unfinished = len(planned), []
     if finished_only:
-        finished = [_finished(config, out / "runs" / cell.name) for cell, config in planned]
+        finished = [_finished(config, out / "runs" / cell.name) or published(cell, config) is not None
+                    for cell, config in planned]
         unfinished = [cell.name for (cell, _), done in zip(planned, finished) if not done]
         planned = [entry for entry, done in zip(planned, finished) if done]
         if not planned:
             raise ValueError(f"--finished-only: no cell of {spec.name} under budget {budget!r} has finished in "
                              f"{str(out)!r}; run without --finished-only to train them")
-    episodes = grids.eval_episodes(budget, spec)
-    conditions = grids.experiment_conditions(spec)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     (out / "evals").mkdir(exist_ok=True)
 
-    actions, records, params_rows, curve_rows, notes = {}, [], [], {}, []
+    actions, records, params_rows, curve_rows, notes, no_curves = {}, [], [], {}, [], []
     for number, (cell, config) in enumerate(planned, 1):
         log(f"[{number}/{len(planned)}] {cell.name}")
         run_dir = out / "runs" / cell.name
-        actions[cell.name] = _train_or_reuse(cell, config, run_dir, log)
-        evaluation = _evaluate_cell(cell, run_dir, out / "evals" / f"{cell.name}.json", episodes, conditions, log)
+        evaluation = published(cell, config)
+        if evaluation is not None:
+            log(f"{cell.name}: finished cell recorded in evals/{cell.name}.json, reusing it (no run folder needed)")
+            actions[cell.name] = "recorded"
+        else:
+            actions[cell.name] = _train_or_reuse(cell, config, run_dir, log)
+            evaluation = _evaluate_cell(cell, run_dir, out / "evals" / f"{cell.name}.json", episodes, conditions,
+                                        log, curves=spec.curves)
         algorithm, task = grids.ALGORITHM_LABELS[cell.algo], grids.TASK_LABELS[cell.task]
         for column in spec.metrics:
             named, metric = grids.METRICS[column]
@@ -388,9 +472,13 @@ def reproduce(
         params_rows.append({"algorithm": algorithm, "task": task, "architecture": cell.variant.label,
                             "params": int(evaluation["params"]),
                             "paper": spec.paper_params.get((cell.task, cell.variant.name), "")})
-        curve_rows.setdefault((cell.algo, cell.task), []).extend(
-            _curve_rows(cell, run_dir / "metrics.csv", spec.curves)
-        )
+        if (run_dir / "metrics.csv").exists():  # the run folder here wins: this experiment's curve columns
+            curves = _curves_of(run_dir / "metrics.csv", spec.curves)
+        else:
+            curves = evaluation.get("curves") or {}
+            if evaluation.get("curves") is None:
+                no_curves.append(cell.name)
+        curve_rows.setdefault((cell.algo, cell.task), []).extend(_curve_rows(cell, curves))
 
     # (a) the table, laid out like the paper's
     labels = _labels(spec)
@@ -455,6 +543,13 @@ def reproduce(
     reused = [name for name, action in actions.items() if action == "reused"]
     if reused:
         notes.append(f"reused finished runs: {', '.join(reused)}")
+    recorded = [name for name, action in actions.items() if action == "recorded"]
+    if recorded:
+        notes.append(f"reused from their evaluation records (evals/<cell>.json; no run folder here): "
+                     f"{', '.join(recorded)}")
+    if no_curves:
+        notes.append(f"no learning curves for {', '.join(no_curves)}: their records were written before records "
+                     "kept curves, and their run folders are not here")
     notes.extend(_revision_notes(out, planned))
     csv_path = atomic_write_text(out / f"{spec.name}.csv", stats.table_to_csv(table, reference=reference))
     md_path = out / f"{spec.name}.md"

@@ -458,6 +458,16 @@ def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix[:-1]: data}
 
 
+LOGGING_FIELDS = ("run.eval_snd", "run.progress", "run.tensorboard", "run.wandb", "run.wandb_project")
+"""Config fields that change only what a run logs, never what it trains or its final evaluation: two configs that
+differ only here describe the same result (:func:`result_differences`)."""
+
+
+def result_differences(had: Mapping, wants: Mapping) -> list[tuple[str, Any, Any]]:
+    """:func:`config_differences` without :data:`LOGGING_FIELDS`: empty when both configs produce the same run."""
+    return [entry for entry in config_differences(had, wants) if entry[0] not in LOGGING_FIELDS]
+
+
 def config_differences(had: Mapping, wants: Mapping) -> list[tuple[str, Any, Any]]:
     """``[(dotted key, value in had, value in wants)]``, sorted by key, for every field where two nested config
     dicts (:func:`to_dict` form) differ; a field missing on one side reads as None there."""
@@ -700,6 +710,7 @@ def run_name(config: TrainConfig) -> str:
 
 __all__ = [
     "AlgorithmEntry",
+    "LOGGING_FIELDS",
     "NetworkConfig",
     "RunConfig",
     "TaskConfig",
@@ -714,6 +725,7 @@ __all__ = [
     "reference_config",
     "build_config",
     "check_finite",
+    "config_differences",
     "default_config",
     "describe_fields",
     "dump_yaml",
@@ -723,6 +735,7 @@ __all__ = [
     "load_yaml_file",
     "parse_overrides",
     "register_algorithm",
+    "result_differences",
     "run_name",
     "to_dict",
     "validate",
