@@ -43,7 +43,7 @@ def test_smoke_cell_writes_table_curves_and_parameter_counts(one_cell):
     markdown = (out / "table1.md").read_text()
     assert "| QMIX | CASH |" in markdown and "Firefighting ID success" in markdown
     assert not list(out.glob(".*.tmp"))  # atomic writes leave no temporaries
-    assert "in the runs' metrics.csv" not in markdown  # every curve, SND's included (run.eval_snd), was logged
+    assert "logged by its cells" not in markdown  # every curve, SND's included (run.eval_snd), was logged
 
     # The table's numbers are the per-seed evaluation results, aggregated (mean, ddof=1 std) — not re-derived.
     evaluation = json.loads((out / "evals" / f"{cell.name}.json").read_text())

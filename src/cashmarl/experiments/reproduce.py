@@ -505,7 +505,7 @@ def reproduce(
         absent = [c for c in spec.curves if c not in present]
         if absent:
             notes.append(f"{grids.ALGORITHM_LABELS[algo]} {grids.TASK_LABELS[task]}: no "
-                         f"{', '.join(absent)} in the runs' metrics.csv, so no curve for it")
+                         f"{', '.join(absent)} logged by its cells, so no curve for it")
         if not present:
             continue
         path = out / f"{spec.name}_{algo}_{task}_curves.png"
