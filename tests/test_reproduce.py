@@ -189,7 +189,21 @@ def test_a_report_folder_without_its_runs_resumes_from_the_evaluation_records(on
     assert partial.actions == {cell.name: "recorded"}
 
 
-@pytest.mark.parametrize("damage", ["other-config", "no-config", "short-budget", "fewer-episodes"])
+def test_a_record_from_before_a_new_config_field_is_still_reused(one_cell, tmp_path):
+    """Fields added to the config since a record was written read as their defaults, as for checkpoints."""
+    out, cell, _ = one_cell
+    moved = _copy_without_runs(out, tmp_path / "moved")
+    path = moved / "evals" / f"{cell.name}.json"
+    record = json.loads(path.read_text())
+    del record["config"]["algorithm"]["double_q"]  # an option whose default is the smoke cell's value
+    path.write_text(json.dumps(record))
+    again = reproduce.reproduce("table1", "smoke", moved, algorithms=["qmix"], variants=["cash"], finished_only=True,
+                                log=lambda m: None)
+    assert again.actions == {cell.name: "recorded"}
+
+
+@pytest.mark.parametrize("damage", ["other-config", "no-config", "unparsable-config", "short-budget",
+                                    "fewer-episodes"])
 def test_a_record_that_does_not_match_the_cell_is_not_reused(one_cell, tmp_path, damage):
     out, cell, _ = one_cell
     moved = _copy_without_runs(out, tmp_path / "moved")
@@ -199,6 +213,8 @@ def test_a_record_that_does_not_match_the_cell_is_not_reused(one_cell, tmp_path,
         record["config"]["algorithm"]["lr"] *= 2
     elif damage == "no-config":
         del record["config"]
+    elif damage == "unparsable-config":
+        record["config"]["algorithm"]["no_such_option"] = 1
     elif damage == "short-budget":
         record["env_steps"] -= 1
     else:

@@ -161,7 +161,11 @@ def _published(config, eval_path: Path, episodes: int, conditions: tuple[str, ..
         return None
     if not isinstance(record.get("env_steps"), int) or record["env_steps"] < config.run.total_timesteps:
         return None
-    if config_lib.result_differences(record["config"], _json_form(config_lib.to_dict(config))):
+    try:  # a record of an older cashmarl lacks the fields added since: they read as their defaults (old behaviour)
+        recorded = _json_form(config_lib.to_dict(config_lib.from_dict(record["config"])))
+    except (ValueError, TypeError, KeyError):
+        return None
+    if config_lib.result_differences(recorded, _json_form(config_lib.to_dict(config))):
         return None
     return record
 
