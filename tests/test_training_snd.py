@@ -82,8 +82,8 @@ def test_each_team_sets_snd_is_the_snd_of_its_own_episodes():
         played = rollout.rollout_episodes(train_env, rollout.greedy_policy(network), params, key_rollout,
                                           3 * EPISODES, teams=jnp.concatenate(teams), keep_inputs=True)
         return [snd_lib.network_snd(network, params,
-                                    jax.tree.map(lambda x: x[:, p * EPISODES:(p + 1) * EPISODES], played.inputs),
-                                    independent=False)[0] for p in range(3)]
+                                    jax.tree.map(lambda x: x[:, p * EPISODES:(p + 1) * EPISODES], played.inputs))[0]
+                for p in range(3)]
 
     values = [float(v) for v in jax.jit(set_by_set)(params, key)]
     for prefix, expected in zip(("eval_id", "eval_ood", "eval_val"), values):

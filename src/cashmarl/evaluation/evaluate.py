@@ -356,14 +356,14 @@ class _Evaluator:
     run compile once. ``change``: the ``CapabilityChange`` ``env`` is wrapped in, or None.
     """
 
-    def __init__(self, env, network, episodes: int, independent: bool, change=None):
+    def __init__(self, env, network, episodes: int, change=None):
         self.env, self.network, self.episodes, self.change = env, network, episodes, change
         policy = rollout.greedy_policy(network)
 
         def one_seed(params, key, teams):
             played = rollout.rollout_episodes(env, policy, params, key, episodes, teams=teams, keep_inputs=True)
             metrics = rollout.episode_metrics(played)
-            value, matrix = snd_lib.network_snd(network, params, played.inputs, independent)
+            value, matrix = snd_lib.network_snd(network, params, played.inputs)
             return metrics, value, matrix
 
         self._program = jax.jit(jax.vmap(one_seed))
@@ -429,8 +429,7 @@ def evaluate_trained(
                 f"{trained_spec.num_teammates} teammates)"
             )
         network = trained.network if spec == trained_spec else make_agent_network(trained.network.config, spec)
-        independent = config_lib.architecture_of(config.network.architecture).per_robot_parameters
-        evaluator = _Evaluator(env, network, episodes, independent=independent, change=change)
+        evaluator = _Evaluator(env, network, episodes, change=change)
         if len(cache) >= _MAX_CACHED:
             cache.pop(next(iter(cache)))
         cache[cache_key] = evaluator

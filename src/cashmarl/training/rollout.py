@@ -25,7 +25,6 @@ import jax.numpy as jnp
 from flax import struct
 
 from cashmarl.tasks.base import PolicyInputs
-from cashmarl.training import config as config_lib
 from cashmarl.training import snd as snd_lib
 
 
@@ -256,7 +255,7 @@ def evaluate(env, policy: Policy, params, key, teams=None, episodes: int = 32) -
 
 
 def make_id_ood_evaluator(train_env, test_env, policy: Policy, episodes: int, validation_env=None,
-                          snd_network=None, snd_independent: bool = False) -> Callable:
+                          snd_network=None) -> Callable:
     """``evaluate(params, key, train_team=None) -> {"eval_id/<metric>": …, "eval_ood/<metric>": …}``.
 
     In-distribution (ID) = the training teams (or the seed's fixed ``train_team [N, m]``), out-of-distribution (OOD)
@@ -266,7 +265,7 @@ def make_id_ood_evaluator(train_env, test_env, policy: Policy, episodes: int, va
     sets (as made by :func:`make_task_envs`): every set then runs in **one** batch of ``episodes`` per set on
     ``train_env`` with explicit teams — one rollout to compile instead of two or three. With ``snd_network`` (the
     agent network ``policy`` acts with) every set also reports ``<prefix>/snd``, the SND of its own episodes
-    (:func:`cashmarl.training.snd.network_snd`; ``snd_independent`` for per-robot parameters).
+    (:func:`cashmarl.training.snd.network_snd`).
     """
     others = {"eval_ood": test_env}
     if validation_env is not None:
@@ -297,7 +296,7 @@ def make_id_ood_evaluator(train_env, test_env, policy: Policy, episodes: int, va
                 out[f"{prefix}/{name}"] = value[window].mean()
             if snd_network is not None:
                 set_inputs = jax.tree.map(lambda x: x[:, window], rolled.inputs)  # [T, E_total, ...] -> this set
-                out[f"{prefix}/snd"] = snd_lib.network_snd(snd_network, params, set_inputs, snd_independent)[0]
+                out[f"{prefix}/snd"] = snd_lib.network_snd(snd_network, params, set_inputs)[0]
         return out
 
     return evaluate_id_ood
@@ -307,11 +306,9 @@ def config_evaluator(config, train_env, test_env, network, episodes: int | None 
     """:func:`make_id_ood_evaluator` of a ``TrainConfig``: greedy acting with agent ``network``, ``episodes`` (default
     ``run.eval_episodes``) per team set, the validation teams of ``task.validation_teams`` and SND when
     ``run.eval_snd``. What every algorithm's ``evaluate`` runs."""
-    independent = config_lib.architecture_of(config.network.architecture).per_robot_parameters
     return make_id_ood_evaluator(
         train_env, test_env, greedy_policy(network), episodes or config.run.eval_episodes,
         validation_env=validation_env(config.task), snd_network=network if config.run.eval_snd else None,
-        snd_independent=independent,
     )
 
 

@@ -377,12 +377,13 @@ def hidden_states_before(
     return carries, outs
 
 
-def network_snd(network, params: Any, inputs: PolicyInputs, independent: bool, kind: str | None = None):
+def network_snd(network, params: Any, inputs: PolicyInputs, kind: str | None = None):
     """SND of an agent network (``cashmarl.networks``) on whole episodes that start at ``t = 0``: ``(snd, [N, N])``.
 
     ``inputs`` are the rollout's policy inputs ``[T, B, N, ...]`` (every episode starting at step 0, so the carry
     starts at zero). Shared parameters use :func:`snd` on the observations the rollout produced, each robot with the
-    recurrent state it had before acting; per-robot parameters (``independent``, INDV) use :func:`snd_independent`.
+    recurrent state it had before acting; per-robot parameters (``network.per_robot_parameters``, INDV) use
+    :func:`snd_independent`.
     ``kind`` defaults to the network's head (``"q"`` or ``"logits"``). The one place final and training-time
     evaluation compute SND.
     """
@@ -390,7 +391,7 @@ def network_snd(network, params: Any, inputs: PolicyInputs, independent: bool, k
     t, b, _ = _check_rollout_inputs(inputs)
     resets = jnp.zeros((t, b), bool).at[0].set(True)
     start = network.initial_carry((b,))
-    if independent:
+    if network.per_robot_parameters:
         return snd_independent(network.unroll, params, start, inputs, resets, kind=kind)
     carries, _ = hidden_states_before(network.step, params, start, inputs, resets)
     return snd(network.step, params, carries, inputs, kind=kind)
