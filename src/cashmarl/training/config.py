@@ -213,7 +213,8 @@ class RunConfig:
     keep_checkpoints: int = 2
     """How many of the newest checkpoints to keep."""
     progress: bool = True
-    """Show a progress bar (env steps, env-steps/s, ETA, latest eval success) on stderr."""
+    """Show a progress bar on stderr: env steps per seed, env-steps/s of all seeds together, ETA, latest eval
+    success (mean over seeds)."""
     tensorboard: bool = True
     """Write TensorBoard event files to <run_dir>/tensorboard."""
     wandb: bool = False

@@ -290,6 +290,11 @@ def selected_params_like(algorithm: Algorithm, state_likes: list) -> list:
     return [jax.eval_shape(jax.vmap(params_of), like) for like in state_likes]
 
 
+def _progress_label(num_seeds: int) -> str:
+    """The bar's description: with several seeds its count and rate are per seed (each seed runs the whole budget)."""
+    return "train" if num_seeds == 1 else f"train ({num_seeds} seeds, steps per seed)"
+
+
 class _Progress:
     def __init__(self, enabled: bool, total_steps: int, initial: int, num_seeds: int):
         self._bar = None
@@ -299,14 +304,16 @@ class _Progress:
 
             self._bar = tqdm(
                 total=total_steps, initial=initial, unit="step", unit_scale=True, dynamic_ncols=True,
-                file=sys.stderr, desc="train", smoothing=0.3,
+                file=sys.stderr, desc=_progress_label(num_seeds), smoothing=0.3,
             )
         self._postfix: dict[str, str] = {}
+        # the bar counts each seed's env steps; the postfix rate counts every seed's (what train_throughput reports)
+        self._rate_label = "env-steps/s" if num_seeds == 1 else "env-steps/s, all seeds"
 
     def update(self, steps: int, steps_per_s_all_seeds: float, evaluation: dict | None) -> None:
         if self._bar is None:
             return
-        self._postfix["env-steps/s"] = f"{steps_per_s_all_seeds:,.0f}"
+        self._postfix[self._rate_label] = f"{steps_per_s_all_seeds:,.0f}"
         if evaluation:
             for key, label in (("eval_id/success", "ID"), ("eval_ood/success", "OOD")):
                 if key in evaluation:
