@@ -19,6 +19,8 @@ _CACHE_DIR = Path(__file__).resolve().parent.parent / ".pytest_cache" / "jax_com
 _CACHE_DIR.mkdir(parents=True, exist_ok=True)
 
 jax.config.update("jax_compilation_cache_dir", os.fspath(_CACHE_DIR))
+# `cashmarl` commands run by tests in subprocesses use the same folder, never the user's ~/.cache/cashmarl/xla
+os.environ["CASHMARL_COMPILATION_CACHE"] = os.fspath(_CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 

@@ -330,6 +330,9 @@ def main(argv=None) -> int:
         if run is None:
             parser.print_help()
             return 2
+        from cashmarl.training import compile_cache  # imports jax: not for --help or a bare `cashmarl`
+
+        compile_cache.enable_from_environment()  # CASHMARL_COMPILATION_CACHE (default on, ~/.cache/cashmarl/xla)
         return run(args)
     except KeyboardInterrupt:
         print("cashmarl: interrupted (resume with: cashmarl train --resume <run folder>)", file=sys.stderr)
