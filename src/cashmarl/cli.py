@@ -330,8 +330,10 @@ def main(argv=None) -> int:
         if run is None:
             parser.print_help()
             return 2
+        from cashmarl.io import source_revision
         from cashmarl.training import compile_cache  # imports jax: not for --help or a bare `cashmarl`
 
+        source_revision()  # the commit of the code this process loaded, remembered before a long run starts
         compile_cache.enable_from_environment()  # CASHMARL_COMPILATION_CACHE (default on, ~/.cache/cashmarl/xla)
         return run(args)
     except KeyboardInterrupt:

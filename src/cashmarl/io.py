@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -174,8 +175,12 @@ def load_yaml(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
+@functools.cache
 def source_revision() -> str:
-    """The git commit of the installed source (``abc1234``, ``+dirty`` with uncommitted changes), or ``unknown``."""
+    """The git commit of the installed source (``abc1234``, ``+dirty`` with uncommitted changes), or ``unknown``.
+
+    Asked once per process and remembered: the command line asks when a command starts, so a long run records the
+    commit its code was loaded from even if the checkout moves on while it runs."""
     root = Path(__file__).resolve().parent
     try:
         commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,

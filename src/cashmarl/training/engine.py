@@ -617,6 +617,7 @@ def run(
     Returns:
       :class:`RunResult`.
     """
+    source_revision()  # remembered now: final_eval.json names the code this run started with
     rc = config.run
     # `note`: warnings the user must see whatever the progress setting; `log`: progress notes.
     note = log if log is not None else (lambda message: print(message, file=sys.stderr))

@@ -1,5 +1,6 @@
-"""The training progress bar says what its numbers count: with several seeds the bar's steps are per seed, the
-postfix rate counts every seed's env steps."""
+"""What a run says about itself: the progress bar names what its numbers count (with several seeds the bar's steps
+are per seed, the postfix rate counts every seed's env steps), and the commit a run records is the one its code was
+loaded from."""
 
 import numpy as np
 
@@ -34,3 +35,23 @@ def test_disabled_bar_writes_nothing(capsys):
     progress.update(100, 1234.0, None)
     progress.close()
     assert capsys.readouterr().err == ""
+
+
+def test_source_revision_is_asked_once_per_process(monkeypatch):
+    # a long run must record the commit its code was loaded from, not the one the checkout has moved to by its end
+    import subprocess
+
+    from cashmarl import io
+
+    answers = iter(["aaaaaaa\n", "", "bbbbbbb\n", ""])  # rev-parse, then status, per call
+
+    def fake_run(*args, **kwargs):
+        return subprocess.CompletedProcess(args, 0, stdout=next(answers), stderr="")
+
+    io.source_revision.cache_clear()
+    monkeypatch.setattr(io.subprocess, "run", fake_run)
+    try:
+        assert io.source_revision() == "aaaaaaa"
+        assert io.source_revision() == "aaaaaaa"  # not "bbbbbbb": the first answer is kept
+    finally:
+        io.source_revision.cache_clear()
