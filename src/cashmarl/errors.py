@@ -19,7 +19,11 @@ import sys
 import traceback
 import warnings
 
-__all__ = ["DEBUG_ENV", "USER_ERRORS", "debug_enabled", "one_line", "quiet_libraries", "report"]
+__all__ = ["DEBUG_ENV", "FALSE_WORDS", "TRUE_WORDS", "USER_ERRORS", "debug_enabled", "one_line", "quiet_libraries", "report"]
+
+TRUE_WORDS = ("1", "true", "yes", "on")
+FALSE_WORDS = ("0", "false", "no", "off")
+"""How a cashmarl environment variable says yes or no (compared stripped and lower-cased)."""
 
 DEBUG_ENV = "CASHMARL_DEBUG"
 """Environment variable: set to 1 (or true/yes) to print tracebacks with every error, as ``--debug`` does."""
@@ -32,7 +36,7 @@ _NOISY_LOGGERS = ("absl", "orbax", "jax", "jax._src", "tensorstore", "tensorboar
 
 def debug_enabled(flag: bool = False) -> bool:
     """True with ``--debug`` (``flag``) or ``CASHMARL_DEBUG`` set to 1/true/yes."""
-    return bool(flag) or os.environ.get(DEBUG_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+    return bool(flag) or os.environ.get(DEBUG_ENV, "").strip().lower() in TRUE_WORDS
 
 
 def one_line(error: BaseException) -> str:

@@ -25,9 +25,11 @@ from pathlib import Path
 
 import jax
 
+from cashmarl import errors
+
 CACHE_ENV = "CASHMARL_COMPILATION_CACHE"
-ON_VALUES = ("", "on", "1", "true", "yes")
-OFF_VALUES = ("off", "0", "false", "no")
+ON_VALUES = ("",) + errors.TRUE_WORDS
+OFF_VALUES = errors.FALSE_WORDS
 # JAX's own default: programs that compile faster than this are not worth a disk round trip
 MIN_COMPILE_TIME_S = 1.0
 
