@@ -123,12 +123,14 @@ def test_stacked_gru_kernels_give_the_previous_values_and_gradients(per_robot, h
         return jnp.sum(weights[0] * jnp.tanh(carries)) + jnp.sum(weights[1] * final)
 
     args = (kernels, bias, carry0, gates)
-    np.testing.assert_allclose(loss(gru.scan_gru, *args), loss(reference_scan_gru, *args), rtol=1e-6)
+    # compiled, as in training (and one compile is cheaper than running the scans op by op)
+    value = jax.jit(loss, static_argnums=0)
+    gradient = jax.jit(jax.grad(loss, argnums=(1, 2, 3, 4)), static_argnums=0)
+    np.testing.assert_allclose(value(gru.scan_gru, *args), value(reference_scan_gru, *args), rtol=1e-6)
     step_ours = gru.gru_recurrence(kernels, bias, carry0, tuple(g[0] for g in gates))
     step_reference = reference_gru_recurrence(kernels, bias, carry0, tuple(g[0] for g in gates))
     _assert_trees_close(step_ours, step_reference)
-    _assert_trees_close(jax.grad(lambda *a: loss(gru.scan_gru, *a), argnums=(0, 1, 2, 3))(*args),
-                        jax.grad(lambda *a: loss(reference_scan_gru, *a), argnums=(0, 1, 2, 3))(*args))
+    _assert_trees_close(gradient(gru.scan_gru, *args), gradient(reference_scan_gru, *args))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -160,11 +162,14 @@ def _first_minibatch(algorithm, state):
 def _minibatch_gradients(algorithm, state, batch, start):
     """``(actor loss, critic loss), (actor gradients, critic gradients)`` of one minibatch (the aux metrics are left
     out: approx_kl of a first minibatch is a cancellation near 0, its digits are noise)."""
-    (actor_loss, _), actor = jax.value_and_grad(algorithm.actor_loss, has_aux=True)(
-        state.actor_params, batch, start["actor"])
-    (critic_loss, _), critic = jax.value_and_grad(algorithm.critic_loss, has_aux=True)(
-        state.critic_params, batch, start["critic"])
-    return (actor_loss, critic_loss), (actor, critic)
+    def gradients(actor_params, critic_params, batch, start):  # one compiled program, traced anew per call
+        (actor_loss, _), actor = jax.value_and_grad(algorithm.actor_loss, has_aux=True)(
+            actor_params, batch, start["actor"])
+        (critic_loss, _), critic = jax.value_and_grad(algorithm.critic_loss, has_aux=True)(
+            critic_params, batch, start["critic"])
+        return (actor_loss, critic_loss), (actor, critic)
+
+    return jax.jit(gradients)(state.actor_params, state.critic_params, batch, start)
 
 
 @pytest.mark.timeout(300)
