@@ -19,7 +19,8 @@ import sys
 import traceback
 import warnings
 
-__all__ = ["DEBUG_ENV", "FALSE_WORDS", "TRUE_WORDS", "USER_ERRORS", "debug_enabled", "one_line", "quiet_libraries", "report"]
+__all__ = ["DEBUG_ENV", "FALSE_WORDS", "TRUE_WORDS", "USER_ERRORS", "debug_enabled", "one_line", "quiet_libraries",
+           "report"]
 
 TRUE_WORDS = ("1", "true", "yes", "on")
 FALSE_WORDS = ("0", "false", "no", "off")

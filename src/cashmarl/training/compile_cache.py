@@ -40,9 +40,13 @@ def default_dir() -> Path:
     return Path(base) / "cashmarl" / "xla"
 
 
+def _asks_default(value: str | None) -> bool:
+    return value is None or value.strip().lower() in ON_VALUES
+
+
 def resolve(value: str | None) -> Path | None:
     """The cache folder an environment value asks for (None: off); see the module docstring."""
-    if value is None or value.strip().lower() in ON_VALUES:
+    if _asks_default(value):
         return default_dir()
     if value.strip().lower() in OFF_VALUES:
         return None
@@ -79,7 +83,7 @@ def enable_from_environment() -> Path | None:
     try:
         return enable(path)
     except OSError as error:
-        if value is not None and value.strip().lower() not in ON_VALUES:
+        if not _asks_default(value):
             raise ValueError(f"{CACHE_ENV}={value!r}: cannot create the cache folder ({error.strerror}); "
                              "allowed: on, off, or a writable folder") from None
         print(f"cashmarl: compiling without a cache: cannot create {path} ({error.strerror}); set {CACHE_ENV} to "

@@ -290,25 +290,27 @@ def selected_params_like(algorithm: Algorithm, state_likes: list) -> list:
     return [jax.eval_shape(jax.vmap(params_of), like) for like in state_likes]
 
 
-def _progress_label(num_seeds: int) -> str:
-    """The bar's description: with several seeds its count and rate are per seed (each seed runs the whole budget)."""
-    return "train" if num_seeds == 1 else f"train ({num_seeds} seeds, steps per seed)"
+def _progress_labels(num_seeds: int) -> tuple[str, str]:
+    """``(bar description, postfix rate label)``: with several seeds the bar counts each seed's env steps (each runs
+    the whole budget) and the postfix rate every seed's (what train_throughput reports)."""
+    if num_seeds == 1:
+        return "train", "env-steps/s"
+    return f"train ({num_seeds} seeds, steps per seed)", "env-steps/s, all seeds"
 
 
 class _Progress:
     def __init__(self, enabled: bool, total_steps: int, initial: int, num_seeds: int):
         self._bar = None
         self.num_seeds = num_seeds
+        description, self._rate_label = _progress_labels(num_seeds)
         if enabled:
             from tqdm import tqdm
 
             self._bar = tqdm(
                 total=total_steps, initial=initial, unit="step", unit_scale=True, dynamic_ncols=True,
-                file=sys.stderr, desc=_progress_label(num_seeds), smoothing=0.3,
+                file=sys.stderr, desc=description, smoothing=0.3,
             )
         self._postfix: dict[str, str] = {}
-        # the bar counts each seed's env steps; the postfix rate counts every seed's (what train_throughput reports)
-        self._rate_label = "env-steps/s" if num_seeds == 1 else "env-steps/s, all seeds"
 
     def update(self, steps: int, steps_per_s_all_seeds: float, evaluation: dict | None) -> None:
         if self._bar is None:
