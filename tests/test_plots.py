@@ -111,6 +111,30 @@ def test_learning_curves_from_a_tidy_csv_with_one_seed(tmp_path):
     assert_png(plots.plot_learning_curves(rows, tmp_path / "one_seed.png"))
 
 
+def test_metric_ranges_by_name_and_last_component():
+    assert plots.metric_range("eval_ood/success") == (0.0, 1.0) == plots.metric_range("success")
+    assert plots.metric_range("eval_id/snd") == (0.0, math.inf)
+    assert plots.metric_range("train/team_return") == (-math.inf, math.inf)
+
+
+def test_bands_stay_inside_the_metrics_range(tmp_path, monkeypatch):
+    # seeds at 0 and 0.9 on a success rate: mean 0.45 +- std 0.64 would leave [0, 1] on both sides
+    per_seed = {"eval_ood/success": (0.0, 0.9), "train/team_return": (-3.0, 1.0)}
+    rows = [{"architecture": "CASH", "seed": seed, "timestep": t, "metric": metric, "value": value}
+            for t in range(4) for metric, values in per_seed.items() for seed, value in enumerate(values)]
+    figures = []
+    save_png = plots._save_png
+    monkeypatch.setattr(plots, "_save_png",
+                        lambda figure, path, dpi: figures.append(figure) or save_png(figure, path, dpi))
+    plots.plot_learning_curves(rows, tmp_path / "bands.png", metrics=["eval_ood/success", "train/team_return"])
+    success_axis, return_axis = figures[0].axes
+    success_band = np.concatenate([p.vertices for c in success_axis.collections for p in c.get_paths()])
+    return_band = np.concatenate([p.vertices for c in return_axis.collections for p in c.get_paths()])
+    assert 0.45 - np.std([0.0, 0.9], ddof=1) < 0 < 1 < 0.45 + np.std([0.0, 0.9], ddof=1)  # ddof=1 as seed_mean_std
+    assert success_band[:, 1].min() == 0.0 and success_band[:, 1].max() == 1.0
+    assert return_band[:, 1].min() == pytest.approx(-1.0 - np.std([-3.0, 1.0], ddof=1))  # unbounded: not clipped
+
+
 def test_parameter_count_chart(tmp_path):
     counts = {"QMIX": {"RNN-EXP": 103_000, "CASH": 43_000}, "MAPPO": {"RNN-EXP": 468_000, "CASH": 170_000}}
     assert_png(plots.plot_parameter_counts(counts, tmp_path / "params.png"))

@@ -30,6 +30,8 @@ from cashmarl.io import atomic_write_bytes
 __all__ = [
     "PAPER_COLOURS",
     "METRIC_LABELS",
+    "METRIC_RANGES",
+    "metric_range",
     "architecture_colours",
     "rolling_mean",
     "seed_mean_std",
@@ -51,6 +53,22 @@ METRIC_LABELS = {
     "fires_extinguished": "Fires extinguished",
     "makespan": "Makespan",
 }
+
+METRIC_RANGES = {
+    "success": (0.0, 1.0),
+    "snd": (0.0, math.inf),
+    "makespan": (0.0, math.inf),
+    "fires_extinguished": (0.0, math.inf),
+}
+"""Values a metric can take; a curve's mean ± std band is clipped to them (a success rate's band never leaves [0, 1]).
+Looked up by the metric's name, then by its last ``/`` component (``eval_ood/success`` is a success rate)."""
+
+
+def metric_range(metric: str) -> tuple[float, float]:
+    """``(low, high)`` of :data:`METRIC_RANGES` for ``metric`` or its last ``/`` component; unbounded otherwise."""
+    name = str(metric)
+    return METRIC_RANGES.get(name, METRIC_RANGES.get(name.rsplit("/", 1)[-1], (-math.inf, math.inf)))
+
 
 _ALIASES = {"CASH-NO-LN": "CASH w/o LN", "CASH-W/O-LN": "CASH w/o LN", "CASH W/O LN": "CASH w/o LN"}
 
@@ -208,7 +226,8 @@ def plot_learning_curves(
     x_label: str = "Timestep",
     dpi: int = 100,
 ) -> Path:
-    """One panel per metric (e.g. returns, success, SND), one line per architecture, band = mean ± std over seeds.
+    """One panel per metric (e.g. returns, success, SND), one line per architecture, band = mean ± std over seeds,
+    clipped to the metric's range (:func:`metric_range`).
 
     Args:
       rows: tidy records ``{architecture, seed, timestep, metric, value}``.
@@ -234,6 +253,7 @@ def plot_learning_curves(
     figure = _new_figure(4.0 * len(metrics), 3.2)
     axes = figure.subplots(1, len(metrics), squeeze=False)[0]
     for axis, metric in zip(axes, metrics):
+        low, high = metric_range(metric)
         for architecture in architectures:
             samples = [(float(r["timestep"]), float(r["value"])) for r in rows
                        if str(r["metric"]) == metric and str(r["architecture"]) == architecture]
@@ -245,7 +265,8 @@ def plot_learning_curves(
             axis.plot(t, mean, color=colour, label=architecture, linewidth=1.5)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # NaN std (one seed): no band there
-                axis.fill_between(t, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+                axis.fill_between(t, np.clip(mean - std, low, high), np.clip(mean + std, low, high), color=colour,
+                                  alpha=0.2, linewidth=0)
         axis.set_title(labels.get(metric, metric))
         axis.set_xlabel(x_label)
         axis.grid(alpha=0.3)
