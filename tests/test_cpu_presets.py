@@ -24,6 +24,11 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         assert paper.algorithm.entropy_coef == 0.01 and cpu.algorithm.entropy_coef == 0.03
         assert (paper.algorithm.actor_lr, cpu.algorithm.actor_lr, cpu.algorithm.critic_lr) == (2e-3, 7e-4, 7e-4)
         assert (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim) == (32, 16)  # the paper's widths
+        # Firefighting: CASH's critic as wide as the RNNs' (learning.md F4/F5), whose own width stays the actor's
+        assert paper.algorithm.critic_hidden_dim == 0
+        assert cpu.algorithm.critic_hidden_dim == {"firefighting": 128, "mining": 0}[task]
+        rnn = build_config(algo, task, "rnn-exp", preset_name="cpu")
+        assert rnn.algorithm.critic_hidden_dim == 0 and rnn.network.hidden_dim == 128
     if algo == "qmix":
         assert cpu.algorithm == paper.algorithm  # only the budget differs
     if algo == "dagger":  # the wider learner; Mining with half the gradient steps (learning.md, D1-D6, DF6-DF11)

@@ -721,6 +721,10 @@ CPU_ALGORITHM = {"entropy_coef": 0.03, "actor_lr": 7e-4, "critic_lr": 7e-4}
 # Material Transport / Predator Capture Prey: a CPU budget like Mining's, not yet ablated (docs/robotarium.md).
 CPU_TIMESTEPS = {"mining": 1_000_000, "firefighting": 3_000_000, "material_transport": 1_000_000,
                  "predator_capture_prey": 1_000_000}
+# The critic's least width per task (learning.md F4/F5, 10 seeds): on Firefighting CASH's actor-wide 32 critic left 6
+# of 10 seeds at one fire of two, the RNN baselines' 128 left 2. The critic is never CASH, so every architecture then
+# trains with the same critic; a wider actor keeps its own width (0 = the actor's).
+CPU_CRITIC_MIN_WIDTH = {"firefighting": 128}
 
 
 def cpu_preset(task: str, architecture: str) -> dict:
@@ -729,9 +733,13 @@ def cpu_preset(task: str, architecture: str) -> dict:
     carrying one material only), learning rates of 7e-4 instead of 2e-3 (annealed linearly to 0 as in the paper),
     and a budget of 1M (Mining) / 3M (Firefighting) env steps. Evaluation every 100k steps with 32 episodes.
     Firefighting trains on the teams that can cover both fires (``config.CPU_TRAIN_TEAMS``: on the whole pool every
-    seed stops at one fire of two)."""
+    seed stops at one fire of two), with a critic at least 128 wide (:data:`CPU_CRITIC_MIN_WIDTH`: CASH's 32-wide
+    critic becomes the RNNs' 128; the actor is unchanged)."""
     preset = paper_preset(task, architecture)
     preset["algorithm"] = {**preset["algorithm"], **CPU_ALGORITHM}
+    least = CPU_CRITIC_MIN_WIDTH.get(task, 0)
+    if preset["network"]["hidden_dim"] < least:
+        preset["algorithm"]["critic_hidden_dim"] = least
     preset["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 100_000, "eval_episodes": 32}
     preset.update(cpu_team_section(task, architecture))
     return preset
