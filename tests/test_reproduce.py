@@ -260,6 +260,26 @@ def test_an_older_record_is_completed_from_the_run_folder_here(one_cell, tmp_pat
     assert json.loads(eval_path.read_text()) == full
 
 
+def test_a_record_of_another_config_at_the_same_update_is_evaluated_again(one_cell, tmp_path):
+    """A cell trained again after its preset changed reaches the same update count as the record of the old run:
+    the record names the old config, so the new run is evaluated instead of the record being reused."""
+    import shutil
+
+    out, cell, _ = one_cell
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    eval_path = copy / "evals" / f"{cell.name}.json"
+    full = json.loads(eval_path.read_text())
+    stale = json.loads(json.dumps(full))
+    stale["config"]["algorithm"]["lr"] *= 2  # the old run's config
+    for summary in stale["evals"].values():
+        summary["metrics"]["success"]["per_seed"] = [0.123] * len(summary["metrics"]["success"]["per_seed"])
+    eval_path.write_text(json.dumps(stale))
+    reproduce.reproduce("table1", "smoke", copy, algorithms=["qmix"], variants=["cash"], log=lambda m: None)
+    assert json.loads(eval_path.read_text()) == full  # evaluated again: the run's config and numbers
+    assert (copy / "table1.csv").read_text() == (out / "table1.csv").read_text()
+
+
 def test_curves_are_thinned_to_bin_means():
     points = [[float(10 * i), float(i % 7)] for i in range(450)]
     thinned = reproduce._thin(points)

@@ -155,19 +155,27 @@ def _published(config, eval_path: Path, episodes: int, conditions: tuple[str, ..
     from cashmarl.training import config as config_lib
 
     record = _read_record(eval_path)
-    if record is None or not isinstance(record.get("config"), dict):
+    if record is None:
         return None
     if record.get("episodes") != episodes or not set(conditions) <= set(record.get("evals") or {}):
         return None
     if not isinstance(record.get("env_steps"), int) or record["env_steps"] < config.run.total_timesteps:
         return None
+    return record if _records_config(record, config) else None
+
+
+def _records_config(record: dict, config) -> bool:
+    """Whether an evaluation record names a run of ``config`` (the same result:
+    :func:`~cashmarl.training.config.result_differences`); False for a record without a readable config."""
+    from cashmarl.training import config as config_lib
+
+    if not isinstance(record.get("config"), dict):
+        return False
     try:  # a record of an older cashmarl lacks the fields added since: they read as their defaults (old behaviour)
         recorded = _json_form(config_lib.to_dict(config_lib.from_dict(record["config"])))
     except (ValueError, TypeError, KeyError):
-        return None
-    if config_lib.result_differences(recorded, _json_form(config_lib.to_dict(config))):
-        return None
-    return record
+        return False
+    return not config_lib.result_differences(recorded, _json_form(config_lib.to_dict(config)))
 
 
 def _run_facts(run_dir: Path, trained, columns: tuple[str, ...]) -> dict:
@@ -192,7 +200,10 @@ def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, conditio
     trained = evaluate_lib.load_run(run_dir)
     evals: dict = {}
     cached = _read_record(eval_path)
-    if cached and cached.get("update") == trained.update and cached.get("episodes") == episodes:
+    # The same checkpoint: the same update count, and (in a record that names it) the same config. A run trained
+    # again with another config (a changed preset) reaches the same update count and must be evaluated again.
+    if (cached and cached.get("update") == trained.update and cached.get("episodes") == episodes
+            and ("config" not in cached or _records_config(cached, trained.config))):
         evals = dict(cached.get("evals", {}))
         if set(conditions) <= set(evals):
             if not {"config", "revision", "curves"} <= set(cached):  # a record of an older cashmarl: complete it
