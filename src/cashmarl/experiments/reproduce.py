@@ -152,8 +152,6 @@ def _published(config, eval_path: Path, episodes: int, conditions: tuple[str, ..
     :func:`~cashmarl.training.config.result_differences`), the whole budget, the same episodes and every condition.
     That is how a report folder resumes on another machine, e.g. from its committed copy in ``docs/results/``
     (run folders and checkpoints are never committed). Else None."""
-    from cashmarl.training import config as config_lib
-
     record = _read_record(eval_path)
     if record is None:
         return None
