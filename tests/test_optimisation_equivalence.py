@@ -243,25 +243,35 @@ def test_one_mappo_update_with_flat_parameters_equals_the_per_leaf_update(monkey
 # Training chunks compiled with LLVM at -O1 (engine.CPU_COMPILER_OPTIONS) instead of XLA's default -O2.
 
 
+def test_compiler_options_are_the_cpu_options_unless_xla_flags_set_them(monkeypatch):
+    if jax.default_backend() != "cpu":
+        pytest.skip("the options apply on CPU only")
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+    assert engine.compiler_options() == engine.CPU_COMPILER_OPTIONS
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2 --xla_backend_optimization_level=0")
+    assert engine.compiler_options() == {}  # the user's (or this suite's, tests/conftest.py) level wins
+
+
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("algo", ["mappo", "qmix"])
 def test_a_chunk_compiled_with_the_cpu_options_gives_the_default_compilations_numbers(algo):
     if jax.default_backend() != "cpu":
         pytest.skip("the options apply on CPU only")
-    assert engine.compiler_options() == engine.CPU_COMPILER_OPTIONS
-    overrides = {"run": {"num_seeds": 1, "progress": False, "tensorboard": False, "total_timesteps": 4000}}
+    overrides = {"run": {"num_seeds": 1, "progress": False, "tensorboard": False, "total_timesteps": 4000},
+                 "network": {"hidden_dim": 16, "hyper_hidden_dim": 8}}
     if algo == "mappo":
         overrides["algorithm"] = {"num_envs": 4, "num_minibatches": 2}
     else:
         overrides["algorithm"] = {"num_envs": 4, "buffer_size": 16, "batch_size": 4}
-        overrides["network"] = {"hidden_dim": 16, "hyper_hidden_dim": 8}
     algorithm = engine.build_algorithm(config_lib.build_config(algo, "firefighting", "cash", overrides=overrides))
     states = engine._stack([algorithm.init(jax.random.PRNGKey(2), 0)])
     copy = lambda tree: jax.tree.map(lambda x: jnp.array(x, copy=True), tree)  # noqa: E731 (chunks donate)
     # One update: LLVM's -O1 and -O2 may contract multiply-adds differently, so the numbers agree to float
-    # tolerance, not bit for bit (and such differences grow over many updates, as any reordering's would).
-    ours = engine.compile_chunk(algorithm, 1, copy(states))(copy(states))
-    default = engine._chunk_program(algorithm, 1).lower(copy(states)).compile()(copy(states))
+    # tolerance, not bit for bit (and such differences grow over many updates, as any reordering's would). Both
+    # levels explicit: the suite's XLA_FLAGS compile everything else at -O0 (tests/conftest.py).
+    lowered = engine._chunk_program(algorithm, 1).lower(copy(states))
+    ours = lowered.compile(dict(engine.CPU_COMPILER_OPTIONS))(copy(states))
+    default = lowered.compile({"xla_backend_optimization_level": 2})(copy(states))
     floats = lambda tree: [x for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.floating)]  # noqa: E731
     _assert_trees_close(floats(ours[0]), floats(default[0]), rtol=1e-5, atol=1e-6)
     for a, b in zip(jax.tree.leaves(ours[0]), jax.tree.leaves(default[0])):

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -213,8 +214,13 @@ CPU_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 
 
 def compiler_options() -> dict:
-    """The XLA options training programs are compiled with on this backend (:data:`CPU_COMPILER_OPTIONS` on CPU)."""
-    return dict(CPU_COMPILER_OPTIONS) if jax.default_backend() == "cpu" else {}
+    """The XLA options training programs are compiled with on this backend: :data:`CPU_COMPILER_OPTIONS` on CPU,
+    less any option the environment's ``XLA_FLAGS`` sets (``--xla_backend_optimization_level=0`` there wins, as
+    the test suite uses it)."""
+    if jax.default_backend() != "cpu":
+        return {}
+    flags = os.environ.get("XLA_FLAGS", "")
+    return {name: value for name, value in CPU_COMPILER_OPTIONS.items() if f"--{name}=" not in flags}
 
 
 def compile_chunk(algorithm: Algorithm, length: int, states):
