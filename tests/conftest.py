@@ -18,9 +18,9 @@ import pytest
 # LLVM at -O0 for every program the suite compiles, in this process and in the `cashmarl` commands it runs: the
 # suite's programs are tiny, so compiling is most of their cost and -O0 roughly halves it (a MAPPO CASH chunk of
 # the tiny config: 20.5 s at -O2, 16.7 s at -O1, 11.6 s at -O0, one after the other in one process beside two
-# training jobs). Numbers change only where
-# multiply-adds contract differently, which every comparison here tolerates. XLA reads the flag when the CPU
-# backend starts, which is after this file runs. A user's own XLA_FLAGS level is kept.
+# training jobs). Numbers change only where multiply-adds contract differently, which every comparison here
+# tolerates. XLA reads the flag when the CPU backend starts, which is after this file runs. A user's own XLA_FLAGS
+# level is kept.
 if "--xla_backend_optimization_level=" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
