@@ -273,7 +273,10 @@ def test_a_chunk_compiled_with_the_cpu_options_gives_the_default_compilations_nu
     ours = lowered.compile(dict(engine.CPU_COMPILER_OPTIONS))(copy(states))
     default = lowered.compile({"xla_backend_optimization_level": 2})(copy(states))
     floats = lambda tree: [x for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.floating)]  # noqa: E731
-    _assert_trees_close(floats(ours[0]), floats(default[0]), rtol=1e-5, atol=1e-6)
+    # atol is relative to each leaf's largest entry: Adam's first step divides by sqrt(v), so an entry whose
+    # gradient is near zero carries the contraction's rounding at up to ~3e-6 of the leaf's scale (measured
+    # 2026-12-23: 3.9e-8 on a leaf of scale 0.0145 in MAPPO's actor parameters).
+    _assert_trees_close(floats(ours[0]), floats(default[0]), rtol=1e-5, atol=1e-5)
     for a, b in zip(jax.tree.leaves(ours[0]), jax.tree.leaves(default[0])):
         if not jnp.issubdtype(a.dtype, jnp.floating):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # keys, counters, actions taken
