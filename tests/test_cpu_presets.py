@@ -31,6 +31,7 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         assert rnn.algorithm.critic_hidden_dim == 0 and rnn.network.hidden_dim == 128
     if algo == "qmix":
         assert cpu.algorithm == paper.algorithm  # only the budget differs
+        assert cpu.run.total_timesteps == 3_000_000  # Mining too: at 1.5M seeds stall on unseen teams (learning.md Q5)
     if algo == "dagger":  # the wider learner; Mining with half the gradient steps (learning.md, D1-D6, DF6-DF11)
         rnn = build_config(algo, task, "rnn-exp", preset_name="cpu").network.hidden_dim
         widths = (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim, rnn, cpu.algorithm.updates_per_iteration)

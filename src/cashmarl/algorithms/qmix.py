@@ -407,8 +407,9 @@ def preset(task: str, architecture: str) -> dict:
 
 # QMIX on a CPU budget (docs/learning.md): the paper's hyperparameters with a shorter budget, over which the learning
 # rate decays; ε still anneals over the paper's 800k transitions. Firefighting needs ~2.5M steps before QMIX
-# takes off, Mining ~1M.
-CPU_TIMESTEPS = {"firefighting": 3_000_000, "mining": 1_500_000}
+# takes off, Mining ~1M; Mining's 3M (row Q5: 1.5M left seeds at 0.59-0.72 on validation teams, 3M every seed
+# >= 0.88) is its own budget, not the paper's 5M.
+CPU_TIMESTEPS = {"firefighting": 3_000_000, "mining": 3_000_000}
 # Robotarium tasks on a CPU (docs/robotarium.md, "Training"; not yet ablated): the JaxMARL QMIX widths (CASH 64/32,
 # RNNs 128: the paper's CASH/RNN parameter ratio at a quarter of the compute), 300k env steps, one gradient step per
 # update (gradient steps dominate the cost on a CPU) and the paper table's learning rate 5e-4 with linear decay
@@ -421,7 +422,7 @@ CPU_ROBOTARIUM = {"run": {"total_timesteps": 300_160, "chunk_updates": 67, "eval
 
 
 def cpu_preset(task: str, architecture: str) -> dict:
-    """The paper's QMIX with a CPU-sized budget (3M Firefighting, 1.5M Mining env steps), evaluation every 250k;
+    """The paper's QMIX with a CPU-sized budget (3M env steps for Firefighting and Mining), evaluation every 250k;
     Firefighting trains on the teams that can cover both fires (``config.CPU_TRAIN_TEAMS``).
     Robotarium tasks: :data:`CPU_ROBOTARIUM` on the EPyMARL settings with CPU-sized networks."""
     overrides = preset(task, architecture)

@@ -9,7 +9,7 @@ Budgets
   small default subset of each grid (:attr:`Experiment.smoke_subset`; widen it with ``--algos/--tasks/
   --architectures``). Checks the pipeline end to end in minutes on a laptop CPU; the numbers mean nothing.
   ``cpu``: every algorithm's ``cpu`` preset (``--preset cpu``, docs/learning.md): the paper's QMIX/MAPPO networks
-  with CPU budgets (QMIX 3M Firefighting / 1.5M Mining, MAPPO 3M / 1M env steps, DAgger 10 iterations of 200
+  with CPU budgets (QMIX 3M Firefighting / 3M Mining, MAPPO 3M / 1M env steps, DAgger 10 iterations of 200
   episodes with CPU-sized networks), 3 seeds, 32 evaluation episodes. The env-step budget is equal across the
   architectures of a cell (the 128-wide baselines take about 3x longer per step than CASH).
   ``paper``: the paper's settings (presets), 10 seeds (QMIX, MAPPO) or 3 (DAgger), 32 evaluation episodes.
