@@ -407,8 +407,8 @@ def preset(task: str, architecture: str) -> dict:
 
 # QMIX on a CPU budget (docs/learning.md): the paper's hyperparameters with a shorter budget, over which the learning
 # rate decays; ε still anneals over the paper's 800k transitions. Firefighting needs ~2.5M steps before QMIX
-# takes off, Mining ~1M; Mining's 3M (row Q5: 1.5M left seeds at 0.59-0.72 on validation teams, 3M every seed
-# >= 0.88) is its own budget, not the paper's 5M.
+# takes off, Mining ~1M. Mining's 3M (rows Q1, Q5, 5 seeds on validation teams: 0.78 ± 0.19, min 0.59, at 1.5M;
+# 0.93 ± 0.05, every seed >= 0.88, at 3M) is a CPU budget too, below the paper's 5M.
 CPU_TIMESTEPS = {"firefighting": 3_000_000, "mining": 3_000_000}
 # Robotarium tasks on a CPU (docs/robotarium.md, "Training"; not yet ablated): the JaxMARL QMIX widths (CASH 64/32,
 # RNNs 128: the paper's CASH/RNN parameter ratio at a quarter of the compute), 300k env steps, one gradient step per
