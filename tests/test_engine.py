@@ -126,6 +126,35 @@ def test_resume_after_a_stop_matches_the_uninterrupted_run(toy, uninterrupted, t
     assert json.loads((run_dir / "final_eval.json").read_text())["metrics"] == uninterrupted[0].final_eval["metrics"]
 
 
+class _SlowClock:
+    """A stand-in for the engine's ``time`` module whose clock runs 100 s per reading."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def perf_counter(self):
+        self.now += 100.0
+        return self.now
+
+
+def test_a_resumed_run_counts_the_wall_time_of_the_calls_before(toy, tmp_path, monkeypatch):
+    config, algorithm = toy
+    run_dir = tmp_path / "killed"
+    with monkeypatch.context() as patch:
+        patch.setattr(engine, "time", _SlowClock())  # the killed call "takes" hundreds of seconds
+        engine.run(algorithm, config, run_dir=run_dir, stop_after_chunks=3)  # checkpoint at update 10
+    killed = {int(r["update"]): float(r["wall_time_s"]) for r in read_metrics(run_dir / "metrics.csv")}
+    at_checkpoint, at_kill = killed[10], killed[15]  # the checkpoint's meta was written between these two rows
+    assert at_checkpoint >= 200.0
+    start = engine.time.perf_counter()
+    engine.run(algorithm, config, run_dir=run_dir, resume=True)  # the real clock: seconds
+    this_call = engine.time.perf_counter() - start
+    final = json.loads((run_dir / "final_eval.json").read_text())
+    assert at_checkpoint < final["wall_s"] <= at_kill + this_call
+    resumed = [float(r["wall_time_s"]) for r in read_metrics(run_dir / "metrics.csv") if int(r["update"]) > 10]
+    assert resumed and min(resumed) > at_checkpoint and resumed == sorted(resumed)
+
+
 def test_seed_results_do_not_depend_on_program_grouping(toy, uninterrupted):
     _, algorithm = toy
     grouped = engine.run(algorithm, toy_config(seeds_per_program=1), run_dir=None)

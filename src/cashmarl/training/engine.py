@@ -432,17 +432,19 @@ def _check_request(config: config_lib.TrainConfig, schedule: _Schedule, eval_nam
 
 def _initial_states(algorithm: Algorithm, config, groups, keys, checkpointer, resume: bool, log, note, run_dir,
                     states=None):
-    """``(states per group, updates done, restored selection)``: fresh states (``states`` when already initialised),
-    or the newest intact checkpoint's (a damaged one is skipped with a ``note``); the selection is ``(selected params,
-    selection meta)`` of a restored run with ``run.select_metric``, else None."""
+    """``(states per group, updates done, restored selection, wall seconds before)``: fresh states (``states`` when
+    already initialised), or the newest intact checkpoint's (a damaged one is skipped with a ``note``); the selection
+    is ``(selected params, selection meta)`` of a restored run with ``run.select_metric``, else None; the wall seconds
+    are the training time the restored checkpoint had cost (0 for a fresh run, and for a checkpoint written before
+    checkpoints recorded it)."""
     if states is None:
         states = _fresh_states(algorithm, groups, keys)
     if not resume:
-        return states, 0, None
+        return states, 0, None, 0.0
     if checkpointer.latest_step() is None:
         # Killed before the first checkpoint: starting over reproduces the uninterrupted run exactly.
         log(f"{run_dir} has no checkpoint yet; starting it from the beginning")
-        return states, 0, None
+        return states, 0, None, 0.0
     like = checkpoint_item(config, states, selected_params_like(algorithm, states))
     restored, meta = checkpointer.restore(like, checkpoint_config(config), fallback=True, warn=note,
                                         complete=completed_checkpoint_config)
@@ -454,7 +456,7 @@ def _initial_states(algorithm: Algorithm, config, groups, keys, checkpointer, re
     updates_done = int(meta["update"])
     log(f"resuming {run_dir} at update {updates_done} "
         f"({updates_done * int(algorithm.env_steps_per_update):,} env steps)")
-    return states, updates_done, selection
+    return states, updates_done, selection, float(meta.get("wall_s", 0.0))
 
 
 def _open_logger(run_paths, config: config_lib.TrainConfig, columns: list[str], resume_update: int | None):
@@ -492,7 +494,7 @@ class _Training:
     """One call of :func:`run`: the seed groups' states and the host-side work between compiled chunks."""
 
     def __init__(self, algorithm: Algorithm, config, states, groups, keys, schedule: _Schedule, log,
-                 train_names: list[str], eval_names: list[str]):
+                 train_names: list[str], eval_names: list[str], wall_before: float = 0.0):
         self.algorithm, self.config, self.groups, self.keys, self.schedule, self.log = (
             algorithm, config, groups, keys, schedule, log)
         self.shardings = [_seed_sharding(len(g), config.run.shard_seeds) for g in groups]
@@ -506,6 +508,16 @@ class _Training:
         metrics = config_lib.select_metrics(config.run)
         self.selection = Selection(metrics, algorithm, groups, self.states) if metrics else None
         self.start_time = time.perf_counter()
+        self.wall_before = wall_before  # the training time of the checkpoint this call resumed from
+
+    def elapsed(self) -> float:
+        """This call's seconds since it started (what ``run.time_limit_s`` limits)."""
+        return time.perf_counter() - self.start_time
+
+    def run_wall_s(self) -> float:
+        """The run's training seconds over every call that trained it: those up to the checkpoint this call resumed
+        from (work done after that checkpoint by a killed call is not counted) plus this call's."""
+        return self.wall_before + self.elapsed()
 
     def evaluate(self, update: int) -> dict[str, np.ndarray]:
         """Every seed's greedy evaluation after ``update`` updates (seeding.eval_key streams)."""
@@ -530,13 +542,13 @@ class _Training:
         row.update(evaluation or {})
         self.rows.append({"update": update, "env_steps": steps, **row})
         if self.logger is not None:
-            self.logger.log(update, steps, row, time.perf_counter() - self.start_time)
+            self.logger.log(update, steps, row, self.run_wall_s())
 
     def save_checkpoint(self, update: int) -> None:
         if self.checkpointer is None:
             return
         meta = {"update": update, "env_steps": update * self.schedule.steps_per_update,
-                "config": checkpoint_config(self.config)}
+                "config": checkpoint_config(self.config), "wall_s": self.run_wall_s()}
         selected = None
         if self.selection is not None:
             meta["selection"] = self.selection.meta()
@@ -587,7 +599,7 @@ def _final_eval(config, training: _Training, updates_done: int, evaluation: dict
         "eval_episodes": rc.eval_episodes,
         "reached_stop_at": end.reached_target if rc.stop_metric else None,
         "hit_time_limit": end.hit_time_limit,
-        "wall_s": time.perf_counter() - training.start_time,
+        "wall_s": training.run_wall_s(),  # summed over a resumed run's calls (docs/training.md)
         "revision": source_revision(),  # the code that finished the run (reproduce reports name it per cell)
         "metrics": _summary(training.reported_evaluation(evaluation)),
     } | ({} if training.selection is None else {
@@ -642,9 +654,10 @@ def run(
         on_start(schedule.num_updates * schedule.steps_per_update)
     # --- run folder, initial states, checkpoint restore
     run_paths, checkpointer = _open_run_folder(run_dir, run_paths, config, overwrite)
-    states, updates_done, selection = _initial_states(algorithm, config, groups, keys, checkpointer, resume, log,
-                                                      note, run_dir, states)
-    training = _Training(algorithm, config, states, groups, keys, schedule, log, train_names, eval_names)
+    states, updates_done, selection, wall_before = _initial_states(algorithm, config, groups, keys, checkpointer,
+                                                                   resume, log, note, run_dir, states)
+    training = _Training(algorithm, config, states, groups, keys, schedule, log, train_names, eval_names,
+                         wall_before)
     if selection is not None:
         training.selection.restore(*selection)
     training.checkpointer = checkpointer
@@ -687,7 +700,7 @@ def _train_chunks(training: _Training, updates_done: int, last_eval, stop_after_
             updates_done += length
             chunks_run += 1
             is_last = updates_done >= schedule.num_updates
-            out_of_time = bool(rc.time_limit_s) and time.perf_counter() - training.start_time >= rc.time_limit_s
+            out_of_time = bool(rc.time_limit_s) and training.elapsed() >= rc.time_limit_s
             evaluation = None
             if is_last or out_of_time or schedule.crossed(schedule.eval_every, updates_done, length):
                 evaluation = last_eval = training.evaluate(updates_done)
