@@ -207,8 +207,8 @@ class RunConfig:
     time_limit_s: float = 0.0
     """Stop (with a final evaluation and checkpoint) at the first chunk end after this many seconds of training
     wall-clock (compile included) of this call (a resumed run gets the limit afresh); 0 = no limit. The schedules
-    still follow ``total_timesteps``. A time limit
-    makes where a run stops depend on the machine's speed, so the same seed may give other numbers elsewhere."""
+    still follow ``total_timesteps``. A time limit makes where a run stops depend on the machine's speed, so the same
+    seed may give other numbers elsewhere."""
     checkpoint_interval: int = 500_000
     """Checkpoint every this many env transitions (rounded to chunk ends), and always at the end; 0 = end only."""
     keep_checkpoints: int = 2
