@@ -36,8 +36,8 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         rnn = build_config(algo, task, "rnn-exp", preset_name="cpu").network.hidden_dim
         widths = (cpu.network.hidden_dim, cpu.network.hyper_hidden_dim, rnn, cpu.algorithm.updates_per_iteration)
         assert widths == (128, 64, 256, {"mining": 50, "firefighting": 100}[task])
-        # Mining: the learner collects every iteration after the expert's initial episodes (learning.md D21)
-        assert (cpu.algorithm.beta, paper.algorithm.beta) == ({"mining": 0.0, "firefighting": 1.0}[task], 1.0)
+        # the learner collects every iteration after the expert's initial episodes (learning.md D21, DF16)
+        assert (cpu.algorithm.beta, paper.algorithm.beta) == (0.0, 1.0)
         assert paper.algorithm.beta_schedule == cpu.algorithm.beta_schedule == "linear"
         narrow = build_config(algo, "material_transport", "cash", preset_name="cpu")  # the other tasks' default
         assert (narrow.network.hidden_dim, narrow.algorithm.updates_per_iteration) == (32, 100)

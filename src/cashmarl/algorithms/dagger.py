@@ -465,12 +465,13 @@ CPU_ALGORITHM = dict(initial_trajectories=200, trajectories_per_iteration=200, n
 # unseen teams (validation success 0.65 at 32/16, 0.84 at 128/64) and half the gradient steps per iteration more so
 # (0.88, every seed >= 0.81; rows D1-D6); on Firefighting the wider learner with the arrival tie-break expert takes
 # validation success from 0.44 to 0.76 at 50 updates per iteration and to 0.85 (every seed >= 0.78) at the default
-# 100 (rows DF6-DF11). On Mining the learner also collects every iteration's episodes itself (beta 0: the expert
-# only labels, after the initial expert episodes): validation success 0.78 -> 0.93, worst of 5 seeds 0.53 -> 0.91
-# (row D21). The RNN baselines keep the paper's 2x CASH width.
+# 100 (rows DF6-DF11). On both tasks the learner also collects every iteration's episodes itself (beta 0: the
+# expert only labels, after the initial expert episodes): Mining validation success 0.78 -> 0.93, worst of 5 seeds
+# 0.53 -> 0.91 (row D21); Firefighting 0.85 -> 0.99, worst 0.78 -> 0.97 (row DF16). The RNN baselines keep the
+# paper's 2x CASH width.
 _WIDE = {"cash": (128, 64), "rnn": (256, 64)}
 CPU_TASK = {"mining": {"widths": _WIDE, "algorithm": dict(updates_per_iteration=50, beta=0.0)},
-            "firefighting": {"widths": _WIDE}}
+            "firefighting": {"widths": _WIDE, "algorithm": dict(beta=0.0)}}
 
 
 def steps_per_iteration(config: DAggerConfig, episode_steps: int = EPISODE_LENGTH) -> int:
@@ -512,8 +513,8 @@ def cpu_preset(task: str, architecture: str) -> dict:
     """A CPU-sized DAgger with the paper's CASH/RNN parameter ratio: CASH 32/16 vs RNN 64, 10 iterations of 200
     episodes, 100 updates of 64 episodes, buffer 2000, lr 3e-3 (the small networks and budget need a larger step
     than the paper's 1e-4). Firefighting and Mining (:data:`CPU_TASK`): CASH 128/64 vs RNN 256; Mining with 50
-    updates per iteration and β = 0 (the learner collects every iteration; the expert labels). Firefighting trains
-    on the feasible teams (``config.CPU_TRAIN_TEAMS``)."""
+    updates per iteration; both with β = 0 (the learner collects every iteration; the expert labels). Firefighting
+    trains on the feasible teams (``config.CPU_TRAIN_TEAMS``)."""
     own = CPU_TASK.get(task, {})
     hidden, hyper = own.get("widths", CPU_WIDTHS)["cash" if architecture == "cash" else "rnn"]
     settings = {**CPU_ALGORITHM, **own.get("algorithm", {})}
