@@ -467,8 +467,8 @@ CPU_ALGORITHM = dict(initial_trajectories=200, trajectories_per_iteration=200, n
 # validation success from 0.44 to 0.76 at 50 updates per iteration and to 0.85 (every seed >= 0.78) at the default
 # 100 (rows DF6-DF11). On both tasks the learner also collects every iteration's episodes itself (beta 0: the
 # expert only labels, after the initial expert episodes): Mining validation success 0.78 -> 0.93, worst of 5 seeds
-# 0.53 -> 0.91 (row D21); Firefighting 0.85 -> 0.97, worst 0.78 -> 0.95 (last policies, row DF16). The RNN baselines keep the
-# paper's 2x CASH width.
+# 0.53 -> 0.91 (row D21); Firefighting 0.85 -> 0.97, worst 0.78 -> 0.95 (last policies, row DF16). The RNN
+# baselines keep the paper's 2x CASH width.
 _WIDE = {"cash": (128, 64), "rnn": (256, 64)}
 CPU_TASK = {"mining": {"widths": _WIDE, "algorithm": dict(updates_per_iteration=50, beta=0.0)},
             "firefighting": {"widths": _WIDE, "algorithm": dict(beta=0.0)}}
