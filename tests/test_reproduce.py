@@ -338,6 +338,25 @@ def test_every_experiment_and_budget_builds_valid_configs():
     assert paper.run.num_seeds == 10 and paper.run.total_timesteps == 5_000_000  # QMIX paper settings
 
 
+def test_table1_cpu_checkpoints_dagger_every_iteration_and_the_others_every_million_steps():
+    # An interrupted Table-1 cpu run resumes close to where it stopped: DAgger's cells (100k env steps, ~45 min each
+    # on a slow CPU) would otherwise never reach a 1M-step checkpoint and start over.
+    from cashmarl.algorithms import dagger
+
+    table1 = grids.get_experiment("table1")
+    for cell in grids.select_cells(table1, "cpu"):
+        config = grids.train_config(cell, "cpu")
+        if cell.algo == "dagger":
+            per_iteration = dagger.steps_per_iteration(config.algorithm)
+            assert config.run.checkpoint_interval <= per_iteration < config.run.total_timesteps
+        else:
+            assert config.run.checkpoint_interval == 1_000_000
+    with pytest.raises(ValueError, match="budget 'cpu' overrides algorithm 'mappo', which it does not train"):
+        grids.Experiment(name="x", title="x", algorithms=("qmix",), tasks=("firefighting",), variants=("cash",),
+                         metrics=table1.metrics, curves=(), smoke_subset={},
+                         budgets={"cpu": {"algorithm_overrides": {"mappo": {}}}})
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(3600)
 def test_full_smoke_budget_of_table1(tmp_path):

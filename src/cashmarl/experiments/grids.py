@@ -187,9 +187,10 @@ class Experiment:
       paper: the paper's numbers, ``{(algorithm, condition, task, variant, column): (mean, std)}``, shown beside
         ours; paper_spread: what the paper's ± is (the report says it). paper_params: the paper's parameter counts,
         ``{(task, variant): "162K"}``.
-      budgets: per budget, ``{"seeds": S, "episodes": E, "overrides": {...}, "algorithms": (...)}`` replacing the
-        budget's seeds, report evaluation episodes per seed, adding config overrides, and choosing the algorithms the
-        budget trains by default (``--algos`` picks others of :attr:`algorithms`). An experiment whose layout has no
+      budgets: per budget, ``{"seeds": S, "episodes": E, "overrides": {...}, "algorithm_overrides": {algo: {...}},
+        "algorithms": (...)}`` replacing the budget's seeds, report evaluation episodes per seed, adding config
+        overrides (those of ``algorithm_overrides[algo]`` on top, for that algorithm's cells only), and choosing the
+        algorithms the budget trains by default (``--algos`` picks others of :attr:`algorithms`). An experiment whose layout has no
         ``algorithm`` key tables one algorithm at a time, so every budget must then default to one.
     """
 
@@ -214,6 +215,11 @@ class Experiment:
     budgets: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
+        for budget, own in self.budgets.items():
+            unknown = sorted(set(own.get("algorithm_overrides", {})) - set(self.algorithms))
+            if unknown:
+                raise ValueError(f"experiment {self.name!r}: budget {budget!r} overrides algorithm {unknown[0]!r}, "
+                                 f"which it does not train; choose among {', '.join(self.algorithms)}")
         needs = any(METRICS[m][0] is None for m in self.metrics)
         if needs != bool(self.conditions):
             raise ValueError(f"experiment {self.name!r}: conditions are needed exactly when a metric column has none")
@@ -311,8 +317,10 @@ EXPERIMENTS = {
         paper_spread="the standard deviation over its seeds (QMIX and MAPPO 10, DAgger 3)",
         # The cpu budget takes hours (docs/experiments.md): a checkpoint every 1M env steps (one of QMIX RNN-IMP
         # Firefighting's, 3 seeds with their replay buffers, is ~100 MB), so an interrupted run resumes close to where
-        # it stopped.
-        budgets={"cpu": {"overrides": {"run": {"checkpoint_interval": 1_000_000}}}},
+        # it stopped. DAgger's cells are 100k-160k env steps but take ~45 min each on a slow CPU: a checkpoint after
+        # every update, i.e. every DAgger iteration (~15 MB for 3 seeds), as its presets have.
+        budgets={"cpu": {"overrides": {"run": {"checkpoint_interval": 1_000_000}},
+                         "algorithm_overrides": {"dagger": {"run": {"checkpoint_interval": 1}}}}},
     ),
     "indv": Experiment(
         name="indv",
@@ -616,6 +624,7 @@ def train_config(cell: Cell, budget: str, *, num_seeds: int | None = None) -> co
     if "seeds" in own:
         overrides = config_lib.deep_merge(overrides, {"run": {"num_seeds": own["seeds"]}})
     overrides = config_lib.deep_merge(overrides, own.get("overrides", {}))
+    overrides = config_lib.deep_merge(overrides, own.get("algorithm_overrides", {}).get(cell.algo, {}))
     overrides = config_lib.deep_merge(overrides, _experiment_overrides(experiment, cell, budget))
     if num_seeds is not None:
         if isinstance(num_seeds, bool) or not isinstance(num_seeds, int) or num_seeds < 1:
