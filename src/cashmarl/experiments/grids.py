@@ -190,8 +190,8 @@ class Experiment:
       budgets: per budget, ``{"seeds": S, "episodes": E, "overrides": {...}, "algorithm_overrides": {algo: {...}},
         "algorithms": (...)}`` replacing the budget's seeds, report evaluation episodes per seed, adding config
         overrides (those of ``algorithm_overrides[algo]`` on top, for that algorithm's cells only), and choosing the
-        algorithms the budget trains by default (``--algos`` picks others of :attr:`algorithms`). An experiment whose layout has no
-        ``algorithm`` key tables one algorithm at a time, so every budget must then default to one.
+        algorithms the budget trains by default (``--algos`` picks others of :attr:`algorithms`). An experiment whose
+        layout has no ``algorithm`` key tables one algorithm at a time, so every budget must then default to one.
     """
 
     name: str
