@@ -113,6 +113,8 @@ CLI_CASES = [
      "contradicts"),
     ("resume-missing", lambda r, f, h: ["train", "--resume", str(Path(h) / "absent")], "not a run folder"),
     ("resume-with-flags", lambda r, f, h: ["train", "--resume", r, "--seeds", "3"], "drop --seeds"),
+    ("resume-set-result-field", lambda r, f, h: ["train", "--resume", r, "--set", "algorithm.lr=0.1"],
+     "cannot change algorithm.lr"),
     # --- quickstart
     ("quickstart-timesteps-inf", lambda r, f, h: ["quickstart", "--timesteps", "inf"], "--timesteps"),
     ("quickstart-algo", lambda r, f, h: ["quickstart", "--algo", "bc"], "'bc'"),

@@ -126,6 +126,36 @@ def test_resume_after_a_stop_matches_the_uninterrupted_run(toy, uninterrupted, t
     assert json.loads((run_dir / "final_eval.json").read_text())["metrics"] == uninterrupted[0].final_eval["metrics"]
 
 
+def test_resume_with_another_checkpoint_cadence_matches_the_uninterrupted_run(toy, uninterrupted, tmp_path):
+    """The cadence (and what a run logs) may change on resume: checkpoints fall on chunk ends and chunks do not
+    depend on it, so the numbers stay the uninterrupted run's; config.yaml records the new cadence."""
+    config, algorithm = toy
+    run_dir = tmp_path / "killed"
+    engine.run(algorithm, config, run_dir=run_dir, stop_after_chunks=3)  # checkpoint at update 10
+    assert sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit()) == [10]
+    # any other field is refused before anything changes
+    with pytest.raises(ValueError, match="cannot change run.total_timesteps"):
+        engine.resume(run_dir, overrides={"run": {"total_timesteps": 800}})
+    assert C.load_yaml_file(run_dir / "config.yaml") == config
+    resumed = engine.resume(run_dir, overrides={"run": {"checkpoint_interval": 50, "keep_checkpoints": 5}})
+    assert resumed.updates_done == 40
+    assert metric_rows(run_dir / "metrics.csv") == metric_rows(uninterrupted[1] / "metrics.csv")
+    assert json.loads((run_dir / "final_eval.json").read_text())["metrics"] == uninterrupted[0].final_eval["metrics"]
+    steps = sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps == [10, 15, 20, 25, 30, 35, 40][-5:]  # every 5 updates (50 env steps) since the resume, 5 kept
+    written = C.load_yaml_file(run_dir / "config.yaml")
+    assert (written.run.checkpoint_interval, written.run.keep_checkpoints) == (50, 5)
+    assert not C.result_differences(C.to_dict(written), C.to_dict(config))
+
+
+def test_non_result_settings_names_every_non_result_field():
+    config = toy_config(checkpoint_interval=70, eval_snd=True)
+    settings = C.non_result_settings(config)
+    assert settings["run"]["checkpoint_interval"] == 70 and settings["run"]["eval_snd"] is True
+    assert sorted(f"run.{key}" for key in settings["run"]) == sorted(C.NON_RESULT_FIELDS)
+    assert C.apply_overrides(toy_config(), settings) == config
+
+
 class _SlowClock:
     """A stand-in for the engine's ``time`` module whose clock runs 100 s per reading."""
 

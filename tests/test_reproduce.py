@@ -119,6 +119,31 @@ def test_a_run_with_an_unreadable_final_eval_is_resumed_not_reused(one_cell, tmp
         grids.train_config(cell, "smoke").run.total_timesteps
 
 
+def test_a_partial_run_with_another_checkpoint_cadence_resumes_with_the_budgets(one_cell, tmp_path):
+    """A run folder whose config differs only in ``NON_RESULT_FIELDS`` (a cadence changed in the budget since the
+    run started) is the same result: it is resumed, not refused, with the budget's values written to config.yaml."""
+    import shutil
+
+    from cashmarl.training import config as config_lib, rundir
+
+    out, cell, _ = one_cell
+    copy = tmp_path / "runs" / cell.name
+    shutil.copytree(out / "runs" / cell.name, copy)
+    (copy / "final_eval.json").unlink()
+    wanted = grids.train_config(cell, "smoke")
+    had = config_lib.apply_overrides(wanted, {"run": {"checkpoint_interval": wanted.run.checkpoint_interval + 7,
+                                                      "keep_checkpoints": wanted.run.keep_checkpoints + 1}})
+    rundir.write_config(rundir.RunDir(copy), had)
+    again = reproduce.reproduce("table1", "smoke", tmp_path, algorithms=["qmix"], variants=["cash"],
+                                log=lambda m: None)
+    assert again.actions == {cell.name: "resumed"}
+    assert config_lib.load_yaml_file(copy / "config.yaml") == wanted
+    # a difference that changes the result is still refused, naming the field
+    rundir.write_config(rundir.RunDir(copy), config_lib.apply_overrides(wanted, {"algorithm": {"lr": 0.123}}))
+    with pytest.raises(ValueError, match="algorithm.lr: 0.123 there"):
+        reproduce.reproduce("table1", "smoke", tmp_path, algorithms=["qmix"], variants=["cash"], log=lambda m: None)
+
+
 def test_finished_only_reports_the_finished_cells_and_names_the_others(one_cell, tmp_path, capsys):
     """``--finished-only`` trains nothing: the report holds the finished cell, names every unfinished one, and
     creates no run folder for them; with no finished cell it is a one-line error that writes nothing."""

@@ -104,7 +104,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
                         help="named preset of the algorithm: paper (default, the paper's settings) or cpu (what docs/learning.md chose for a CPU budget)")
     parser.add_argument("--no-preset", action="store_true", help="start from library defaults, not the paper preset")
     parser.add_argument("--resume", default=None, metavar="RUN_DIR",
-                        help="continue a killed run from its newest checkpoint (no other config options)")
+                        help="continue a killed run from its newest checkpoint (its config.yaml; --set may change "
+                             "only the checkpoint cadence and logging, e.g. --set run.checkpoint_interval=100000)")
     parser.add_argument("--overwrite", action="store_true", help="start afresh in a run folder that holds a run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--print-config", action="store_true", help="print the resolved config YAML and exit")
@@ -153,10 +154,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         conflicting = [flag for flag, value in (
             ("--algo", args.algo), ("--task", args.task), ("--arch", args.arch), ("--seeds", args.seeds),
             ("--seed", args.seed), ("--timesteps", args.timesteps), ("--config", args.config),
-            ("--run-dir", args.run_dir), ("--set", args.set or None)) if value is not None]
+            ("--run-dir", args.run_dir)) if value is not None]
         if conflicting:
             raise ValueError(f"--resume takes its config from the run folder; drop {', '.join(conflicting)}")
-        result = engine.resume(args.resume, progress=False if args.no_progress else None)
+        result = engine.resume(args.resume, progress=False if args.no_progress else None,
+                               overrides=C.parse_overrides(args.set))
         if result.already_finished:
             print(f"cashmarl: {result.run_dir} is already finished ({result.final_eval['env_steps']:,} env steps, "
                   "final_eval.json); nothing to resume", file=sys.stderr)

@@ -20,8 +20,9 @@ Resumable: a run folder with ``final_eval.json`` is reused as it is, a partial o
 newest checkpoint, a missing one is trained; a folder holding a run of another config is an error (one line). A cell
 whose run folder is not here but whose ``evals/<cell>.json`` records a finished run of the same config is reused
 from that record: ``DIR`` without ``DIR/runs/`` (what is committed of it) resumes on another machine, training only
-the cells it lacks. Configs that differ only in what a run logs (``LOGGING_FIELDS``, e.g. ``run.eval_snd``) count as
-the same.
+the cells it lacks. Configs that differ only in what a run logs or in its checkpoint cadence (``NON_RESULT_FIELDS``,
+e.g. ``run.eval_snd``, ``run.checkpoint_interval``) count as the same; a partial run resumes with the budget's values
+of those fields.
 Every report file is written atomically; nothing is written before the arguments have been checked.
 
 References:
@@ -87,7 +88,7 @@ def prepare(experiment: str, budget: str, out, *, algorithms=None, tasks=None, v
 
             _, existing = rundir_lib.open_existing(run_dir)
             differences = config_lib.result_differences(config_lib.to_dict(existing), config_lib.to_dict(config))
-            if differences:  # a run that differs in what it logs only (LOGGING_FIELDS) is the same result
+            if differences:  # a run that differs only in what it logs or its checkpoint cadence is the same result
                 key, had, wants = differences[0]
                 raise ValueError(
                     f"{run_dir} holds a run with a different config ({key}: {had!r} there, {wants!r} now; another "
@@ -115,8 +116,11 @@ def _train_or_reuse(cell, config, run_dir: Path, log) -> str:
         log(f"{cell.name}: finished run found, reusing it")
         return "reused"
     if (run_dir / "config.yaml").exists():
+        from cashmarl.training import config as config_lib
+
         log(f"{cell.name}: partial run found, resuming it")
-        engine.resume(run_dir, log=log)
+        # the budget's checkpoint cadence and logging now, e.g. a cadence changed since the run started
+        engine.resume(run_dir, log=log, overrides=config_lib.non_result_settings(config))
         return "resumed"
     log(f"{cell.name}: training ({config.run.total_timesteps:,} env steps x {config.run.num_seeds} seeds)")
     engine.train_from_config(config, run_dir=run_dir, log=log)

@@ -113,7 +113,8 @@ class Checkpointer:
 
         Args:
           like_state: a state pytree with the right structure, shapes and dtypes (e.g. a freshly initialised one).
-          config_dict: the run's resolved config as a dict; the checkpoint must have been written with the same.
+          config_dict: the run's resolved config as a dict; the checkpoint must have been written with the same,
+            up to ``config.NON_RESULT_FIELDS`` (the checkpoint cadence and what a run logs).
           update: restore this checkpoint (no fallback); None = the newest.
           fallback: if the newest is damaged, move it to ``<run>/damaged_checkpoints/`` and try the next older one,
             reporting each with one line to ``warn``.
@@ -174,10 +175,16 @@ class Checkpointer:
                                       or checksums.get("config") != _config_digest(meta.get("config"))):
             raise DamagedCheckpointError(f"checkpoint {where} is corrupt: its meta does not match its checksum")
         saved_config = meta.get("config")
-        if saved_config != config_dict and complete is not None and isinstance(saved_config, dict):
-            saved_config = complete(saved_config)
-        if saved_config != config_dict:
-            differing = [key for key, _, _ in config_lib.config_differences(saved_config or {}, config_dict)]
+
+        def differing_fields(saved) -> list[str]:  # the cadence and what a run logs may change on resume
+            if not isinstance(saved, dict):
+                return ["layout"]
+            return [key for key, _, _ in config_lib.result_differences(saved, config_dict)]
+
+        differing = differing_fields(saved_config)
+        if differing and complete is not None and isinstance(saved_config, dict):
+            differing = differing_fields(complete(saved_config))
+        if differing:
             raise CheckpointError(
                 f"checkpoint {where} was written with a different config "
                 f"(differs in: {', '.join(differing[:5]) or 'layout'})"

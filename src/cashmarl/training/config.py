@@ -465,9 +465,33 @@ LOGGING_FIELDS = ("run.eval_snd", "run.progress", "run.tensorboard", "run.wandb"
 differ only here describe the same result (:func:`result_differences`)."""
 
 
+PERSISTENCE_FIELDS = ("run.checkpoint_interval", "run.keep_checkpoints")
+"""Config fields that change only when a run writes checkpoints and how many it keeps: checkpoints fall on chunk
+ends and chunks do not depend on them, so two runs that differ only here train and evaluate identically."""
+
+NON_RESULT_FIELDS = LOGGING_FIELDS + PERSISTENCE_FIELDS
+"""The fields a run may change when it resumes (``cashmarl train --resume RUN --set run.checkpoint_interval=...``):
+they never change what it trains or its final evaluation."""
+
+
 def result_differences(had: Mapping, wants: Mapping) -> list[tuple[str, Any, Any]]:
-    """:func:`config_differences` without :data:`LOGGING_FIELDS`: empty when both configs produce the same run."""
-    return [entry for entry in config_differences(had, wants) if entry[0] not in LOGGING_FIELDS]
+    """:func:`config_differences` without :data:`NON_RESULT_FIELDS`: empty when both configs produce the same
+    run."""
+    return [entry for entry in config_differences(had, wants) if entry[0] not in NON_RESULT_FIELDS]
+
+
+def non_result_settings(config: "TrainConfig") -> dict:
+    """``config``'s values of :data:`NON_RESULT_FIELDS` as a nested overrides dict (:func:`apply_overrides` form),
+    e.g. ``{"run": {"checkpoint_interval": 100000, ...}}``."""
+    flat = _flatten(to_dict(config))
+    out: dict = {}
+    for dotted in NON_RESULT_FIELDS:
+        *parents, leaf = dotted.split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = flat[dotted]
+    return out
 
 
 def config_differences(had: Mapping, wants: Mapping) -> list[tuple[str, Any, Any]]:
@@ -713,6 +737,8 @@ def run_name(config: TrainConfig) -> str:
 __all__ = [
     "AlgorithmEntry",
     "LOGGING_FIELDS",
+    "NON_RESULT_FIELDS",
+    "PERSISTENCE_FIELDS",
     "NetworkConfig",
     "RunConfig",
     "TaskConfig",
@@ -737,6 +763,7 @@ __all__ = [
     "load_yaml_file",
     "parse_overrides",
     "register_algorithm",
+    "non_result_settings",
     "result_differences",
     "run_name",
     "to_dict",

@@ -25,7 +25,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Mapping, Protocol
 
 import jax
 import jax.numpy as jnp
@@ -625,7 +625,8 @@ def run(
       algorithm: the built algorithm (:func:`build_algorithm`).
       config: the resolved config (written to ``run_dir/config.yaml``).
       run_dir: the run folder; None trains in memory only (no files, no checkpoints).
-      resume: continue from ``run_dir``'s newest checkpoint (the folder's config must equal ``config``).
+      resume: continue from ``run_dir``'s newest checkpoint (its config must equal ``config`` up to
+        :data:`~cashmarl.training.config.NON_RESULT_FIELDS`; :func:`resume` takes it from the folder).
       stop_after_chunks: stop after this many chunks of *this call* without the final evaluation (tests use it to
         simulate a kill).
       overwrite: start afresh in a folder that already holds a run.
@@ -739,13 +740,30 @@ def train_from_config(
     return run(build_algorithm(config), config, run_dir=run_dir, **kwargs)
 
 
-def resume(run_dir: str | Path, progress: bool | None = None, **kwargs) -> RunResult:
+def resume(run_dir: str | Path, progress: bool | None = None, overrides: Mapping | None = None,
+           **kwargs) -> RunResult:
     """Continues the run in ``run_dir`` from its newest checkpoint (``cashmarl train --resume``).
 
-    ``progress`` overrides ``run.progress`` (display only; everything else comes from the folder's config.yaml).
-    A finished run (see :func:`finished_eval`) is left as it is: the result has ``already_finished=True``.
+    Everything comes from the folder's config.yaml, except ``progress`` (overrides ``run.progress``) and
+    ``overrides`` (nested, :func:`~cashmarl.training.config.apply_overrides` form), which may change only
+    :data:`~cashmarl.training.config.NON_RESULT_FIELDS` — the checkpoint cadence and what the run logs, e.g.
+    ``{"run": {"checkpoint_interval": 100_000}}``; config.yaml is rewritten with them, so the folder keeps describing
+    the run. A finished run (see :func:`finished_eval`) is left as it is: the result has ``already_finished=True``.
+
+    Raises:
+      ValueError: ``run_dir`` is not a run folder, or ``overrides`` changes a field that changes the result.
     """
     run_paths, config = rundir_lib.open_existing(run_dir)
+    if overrides:
+        changed = config_lib.apply_overrides(config, overrides)
+        differences = config_lib.result_differences(config_lib.to_dict(config), config_lib.to_dict(changed))
+        if differences:
+            key, had, wants = differences[0]
+            raise ValueError(f"a resumed run cannot change {key} ({had!r} in {run_paths.config_path}, {wants!r} "
+                             f"asked); it may change only {', '.join(config_lib.NON_RESULT_FIELDS)}")
+        if changed != config:
+            rundir_lib.write_config(run_paths, changed)
+            config = changed
     finished = finished_eval(run_paths, config)
     if finished is not None:
         return RunResult(states=[], final_eval=finished, updates_done=int(finished.get("update", 0)),

@@ -80,8 +80,14 @@ def create(root: str | os.PathLike, config: config_lib.TrainConfig, overwrite: b
             import shutil
 
             shutil.rmtree(run.tensorboard_dir)
-    atomic_write_text(run.config_path, config_lib.dump_yaml(config))
+    write_config(run, config)
     return run
+
+
+def write_config(run: RunDir, config: config_lib.TrainConfig) -> None:
+    """Writes (atomically) the run folder's ``config.yaml``: at creation, and again when a resume changes
+    :data:`~cashmarl.training.config.NON_RESULT_FIELDS`."""
+    atomic_write_text(run.config_path, config_lib.dump_yaml(config))
 
 
 def open_existing(root: str | os.PathLike) -> tuple[RunDir, config_lib.TrainConfig]:
