@@ -146,6 +146,9 @@ def test_resume_with_another_checkpoint_cadence_matches_the_uninterrupted_run(to
     written = C.load_yaml_file(run_dir / "config.yaml")
     assert (written.run.checkpoint_interval, written.run.keep_checkpoints) == (50, 5)
     assert not C.result_differences(C.to_dict(written), C.to_dict(config))
+    # a finished run is left as it is, config.yaml included
+    again = engine.resume(run_dir, overrides={"run": {"checkpoint_interval": 200}})
+    assert again.already_finished and C.load_yaml_file(run_dir / "config.yaml") == written
 
 
 def test_non_result_settings_names_every_non_result_field():

@@ -748,26 +748,26 @@ def resume(run_dir: str | Path, progress: bool | None = None, overrides: Mapping
     ``overrides`` (nested, :func:`~cashmarl.training.config.apply_overrides` form), which may change only
     :data:`~cashmarl.training.config.NON_RESULT_FIELDS` — the checkpoint cadence and what the run logs, e.g.
     ``{"run": {"checkpoint_interval": 100_000}}``; config.yaml is rewritten with them, so the folder keeps describing
-    the run. A finished run (see :func:`finished_eval`) is left as it is: the result has ``already_finished=True``.
+    the run. A finished run (see :func:`finished_eval`) is left as it is, config.yaml included: the result has
+    ``already_finished=True``.
 
     Raises:
       ValueError: ``run_dir`` is not a run folder, or ``overrides`` changes a field that changes the result.
     """
     run_paths, config = rundir_lib.open_existing(run_dir)
-    if overrides:
-        changed = config_lib.apply_overrides(config, overrides)
-        differences = config_lib.result_differences(config_lib.to_dict(config), config_lib.to_dict(changed))
-        if differences:
-            key, had, wants = differences[0]
-            raise ValueError(f"a resumed run cannot change {key} ({had!r} in {run_paths.config_path}, {wants!r} "
-                             f"asked); it may change only {', '.join(config_lib.NON_RESULT_FIELDS)}")
-        if changed != config:
-            rundir_lib.write_config(run_paths, changed)
-            config = changed
+    changed = config_lib.apply_overrides(config, overrides) if overrides else config
+    differences = config_lib.result_differences(config_lib.to_dict(config), config_lib.to_dict(changed))
+    if differences:
+        key, had, wants = differences[0]
+        raise ValueError(f"a resumed run cannot change {key} ({had!r} in {run_paths.config_path}, {wants!r} "
+                         f"asked); it may change only {', '.join(config_lib.NON_RESULT_FIELDS)}")
     finished = finished_eval(run_paths, config)
-    if finished is not None:
+    if finished is not None:  # nothing to resume, so nothing rewritten
         return RunResult(states=[], final_eval=finished, updates_done=int(finished.get("update", 0)),
                          run_dir=run_paths.root, already_finished=True)
+    if changed != config:
+        rundir_lib.write_config(run_paths, changed)
+        config = changed
     if progress is not None:
         config = config_lib.apply_overrides(config, {"run": {"progress": progress}})
     return run(build_algorithm(config), config, run_dir=run_dir, resume=True, **kwargs)
