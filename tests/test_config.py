@@ -29,6 +29,12 @@ def test_overrides_parse_and_apply_with_types():
     assert config.algorithm.batch_size == 32  # untouched keys keep the preset
 
 
+def test_an_override_under_a_value_is_refused_with_one_line():
+    assert C.parse_overrides(["run.seed=1", "run.num_seeds=2"]) == {"run": {"seed": 1, "num_seeds": 2}}
+    with pytest.raises(ValueError, match=r"^override 'run.seed.x=2' conflicts with an earlier override$"):
+        C.parse_overrides(["run.seed=1", "run.seed.x=2"])
+
+
 def test_yaml_round_trip_is_exact():
     config = C.build_config("qmix", "mining", "rnn-imp", overrides={"run": {"seed": 7}})
     assert C.load_yaml(C.dump_yaml(config)) == config

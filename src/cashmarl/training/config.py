@@ -486,12 +486,19 @@ def non_result_settings(config: "TrainConfig") -> dict:
     flat = _flatten(to_dict(config))
     out: dict = {}
     for dotted in NON_RESULT_FIELDS:
-        *parents, leaf = dotted.split(".")
-        node = out
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = flat[dotted]
+        _set_dotted(out, dotted.split("."), flat[dotted], dotted)
     return out
+
+
+def _set_dotted(nested: dict, parts: list[str], value: Any, what: str) -> None:
+    """``nested[parts[0]][parts[1]]... = value``, creating the sections on the way; a one-line ValueError naming
+    ``what`` when a part is already a value (``run=1`` then ``run.num_seeds=3``)."""
+    node = nested
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ValueError(f"override {what!r} conflicts with an earlier override")
+    node[parts[-1]] = value
 
 
 def config_differences(had: Mapping, wants: Mapping) -> list[tuple[str, Any, Any]]:
@@ -521,12 +528,7 @@ def parse_overrides(pairs: list[str] | tuple[str, ...]) -> dict:
                 value = int(value) if value.strip().lstrip("+-").isdigit() else float(value)
             except ValueError:
                 pass
-        node = nested
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"override {pair!r} conflicts with an earlier override")
-        node[parts[-1]] = value
+        _set_dotted(nested, parts, value, pair)
     return nested
 
 
