@@ -14,6 +14,10 @@ A variant is ``NAME=KEY=VALUE,KEY=VALUE`` (``NAME=`` for no overrides).
 ``--select METRICS`` trains with checkpoint selection (``run.select_metric``). Its ``eval_val/*`` metrics come from a
 *selection* set drawn with the test-team generator under seed 2027 (written to the output folder), so the reported
 ``val`` numbers stay on teams that chose nothing: e.g. ``--select eval_id/success,eval_val/success``.
+
+The run folders it writes have ``task.test_teams`` set to ``--eval-teams`` (the validation teams by default), so
+``cashmarl eval RUN --teams test`` on them evaluates the *validation* teams (the eval table names the file). For the
+paper's test table give its file: ``cashmarl eval RUN --teams src/cashmarl/tasks/data/mining_4_test.yaml``.
 """
 
 from __future__ import annotations

@@ -142,6 +142,8 @@ CLI_CASES = [
     ("eval-teams-field", lambda r, f, h: ["eval", r, "--teams", f["team_missing_field.yaml"]], "'speed'"),
     ("eval-capability-change", lambda r, f, h: ["eval", r, "--capability-change", "meltdown"],
      "'meltdown' is not allowed; choose failure or battery-drain"),
+    ("eval-member-orders", lambda r, f, h: ["eval", r, "--member-orders", "some"],
+     "invalid choice: 'some' (choose from 'listed', 'all')"),
     # --- render
     ("render-fps-zero", lambda r, f, h: ["render", "--policy", "expert", "--task", "firefighting", "--fps", "0"],
      "--fps"),
@@ -203,6 +205,8 @@ def _api_cases():
         ("load-run-not-a-run", lambda r, f, h: evaluate.load_run(f["a_folder"]), "not a run folder"),
         ("eval-run-capability-change", lambda r, f, h: evaluate.evaluate_run(r, capability_change="meltdown"),
          "capability change 'meltdown' is not allowed; choose failure or battery-drain"),
+        ("eval-run-member-orders", lambda r, f, h: evaluate.evaluate_run(r, member_orders="some"),
+         "member_orders='some' is not allowed; choose listed or all"),
         ("eval-run-changed-capability", lambda r, f, h: evaluate.evaluate_run(
             r, capability_change=CapabilityChange("battery_drain", ("speed",), 0.5)),
          "capability 'speed' is not one of firefighting's: water_capacity, acceleration"),

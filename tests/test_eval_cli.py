@@ -193,6 +193,29 @@ def test_user_team_file_of_the_trained_size(saved_run, tmp_path, capsys):
     assert data["num_teams"] == 1 and data["per_team"][0]["robots"] == [[0.3, 1.0], [0.2, 2.0], [0.1, 3.0]]
 
 
+def test_every_member_order_plays_each_team_in_each_order_once(saved_run, tmp_path, capsys):
+    # Firefighting's 10 test teams of 3 robots: 60 (team, order) rows; 60 episodes play each once, and the numbers
+    # are those of the same rows written as a team file.
+    listed = evaluate.resolve_eval_teams(config_lib.build_config("qmix", "firefighting", "cash"), "test")
+    every = listed.every_order()
+    out, same = tmp_path / "every.json", tmp_path / "same.json"
+    argv = [str(saved_run[0]), "--episodes", str(every.num_teams)]
+    assert _eval(argv + ["--member-orders", "all", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "teams: test, team file 'cashmarl/tasks/data/firefighting_3_test.yaml' (60 teams: every member order of 10" \
+        in printed  # a named choice says which file it is (a run may point task.test_teams elsewhere)
+    rows = _team_file(tmp_path / "rows.yaml", every.teams.tolist())
+    assert _eval(argv + ["--teams", str(rows), "--json", str(same)]) == 0
+    data, want = json.loads(out.read_text()), json.loads(same.read_text())
+    assert data["num_teams"] == 60 and data["member_orders"] == "all"
+    assert [t["episodes_per_seed"] for t in data["per_team"]] == [1] * 60
+    assert [t["robots"] for t in data["per_team"][:10]] == np.round(listed.teams, 6).tolist()
+    for name in ("success", "team_return"):
+        assert data["metrics"][name]["per_seed"] == want["metrics"][name]["per_seed"]
+    with pytest.raises(ValueError, match=r"^member_orders='some' is not allowed; choose listed or all$"):
+        evaluate.evaluate_run(saved_run[0], "test", episodes=2, member_orders="some")
+
+
 @pytest.mark.parametrize(
     "make_argv, message",
     [
@@ -206,6 +229,7 @@ def test_user_team_file_of_the_trained_size(saved_run, tmp_path, capsys):
         (lambda run, d: [run, "--json", str(d / "missing" / "x.json")], "does not exist"),
         (lambda run, d: [run, "--capability-change", "battery_drain"],
          "'battery_drain' is not allowed; choose failure or battery-drain"),
+        (lambda run, d: [run, "--member-orders", "some"], "'some'"),
     ],
 )
 def test_bad_input_gives_one_line_and_writes_nothing(saved_run, tmp_path, capsys, make_argv, message):

@@ -267,6 +267,24 @@ def test_enumerate_and_fixed():
     _assert_one_line(info, "10")
 
 
+def test_every_order_lists_each_team_in_every_order_order_major():
+    mining = T.builtin_teams("mining", "test")
+    every = mining.every_order()
+    assert every.num_teams == 10 * 24 and every.team_size == 4 and every.split == "test"
+    np.testing.assert_array_equal(every.teams[:10], mining.teams)  # the listed order comes first
+    for t, team in enumerate(mining.teams):
+        rows = every.teams[t::10]  # order-major: team t's orders are every 10th row
+        want = {tuple(map(tuple, team[list(p)])) for p in itertools.permutations(range(4))}
+        got = [tuple(map(tuple, row)) for row in rows]
+        assert len(got) == 24 and set(got) == want  # every order once (this table has no repeated robot)
+    pool = T.builtin_teams("firefighting", "train")
+    assert pool.every_order() is pool  # a pool draws members in random order already
+    twelve = T.builtin_teams("mining", "test", num_agents=12)
+    with pytest.raises(ValueError) as info:
+        twelve.every_order()
+    _assert_one_line(info, "every member order of 10 teams of 12 robots is 4,790,016,000 teams")
+
+
 def test_per_seed_teams_differ_between_seeds():
     mining = T.builtin_teams("mining", "train")
     seeds = np.asarray(T.per_seed_teams(mining, 10, jax.random.PRNGKey(4)))

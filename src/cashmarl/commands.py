@@ -88,6 +88,10 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
                         help="evaluate zero-shot under the paper's online change: 'failure' (one robot's degradable "
                              "capabilities x0.25 after step max_steps // 2) or 'battery-drain' (every robot's x the "
                              "task's rate after every step); see docs/evaluation.md")
+    parser.add_argument("--member-orders", default="listed", choices=("listed", "all"),
+                        help="'listed' (default): the teams as their file lists them; 'all': every member order of "
+                             "every team, episodes cycled over them (T x N! episodes play each once): what the "
+                             "policy owes to how the robots are numbered")
 
 
 @subcommand("eval", "evaluate a trained run greedily (success, return, fires/makespan, SND)", _add_eval_arguments)
@@ -97,7 +101,8 @@ def run_eval(args) -> int:
     try:
         json_path = check_output_file(args.json, what="--json", suffixes=(".json",)) if args.json else None
         result = evaluate.evaluate_run(args.run, args.teams, episodes=args.episodes, seed=args.seed,
-                                       update=args.update, capability_change=args.capability_change)
+                                       update=args.update, capability_change=args.capability_change,
+                                       member_orders=args.member_orders)
         summary = result.summary()
         print(evaluate.format_result(result, summary))
         if json_path is not None:

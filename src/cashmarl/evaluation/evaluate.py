@@ -59,6 +59,7 @@ from cashmarl.training.checkpoint import CheckpointError, Checkpointer
 
 __all__ = [
     "TEAM_CHOICES",
+    "MEMBER_ORDER_CHOICES",
     "CAPABILITY_CHANGE_CHOICES",
     "TrainedRun",
     "EvalResult",
@@ -75,6 +76,10 @@ __all__ = [
 TEAM_CHOICES = ("train", "test", "validation")
 """Named team choices of ``cashmarl eval --teams``: the run's training teams (``task.train_teams``) or its test
 teams (``task.test_teams``); anything else is read as a team file (docs/teams.md)."""
+
+MEMBER_ORDER_CHOICES = ("listed", "all")
+"""``cashmarl eval --member-orders`` values: the teams as their table lists them, or every member order of every
+team (:meth:`~cashmarl.tasks.teams.TeamSet.every_order`), which measures what a policy owes to the numbering."""
 
 CAPABILITY_CHANGE_CHOICES = ("failure", "battery-drain")
 """``cashmarl eval --capability-change`` values: the paper's Failure and Battery Drain (``"battery_drain"`` is
@@ -388,6 +393,7 @@ def evaluate_trained(
     episodes: int = 32,
     seed: int = 0,
     capability_change=None,
+    member_orders: str = "listed",
     cache: dict | None = None,
 ) -> EvalResult:
     """Evaluates every seed of a loaded run greedily on ``teams`` (see :func:`resolve_eval_teams`).
@@ -399,6 +405,8 @@ def evaluate_trained(
       seed: evaluation seed (seed ``i`` of the run uses ``fold_in(PRNGKey(seed), i)``).
       capability_change: None, ``"failure"`` or ``"battery_drain"`` (``"battery-drain"``): the paper's online
         change for the run's task, applied in every episode; or any ``CapabilityChange``.
+      member_orders: ``"listed"`` (the teams as given) or ``"all"``: every member order of every team, episodes
+        cycled order-major over them (``TeamSet.every_order``; ``T · N!`` episodes play each once).
       cache: where compiled evaluators are kept between calls (default: a small module-level cache).
     """
     from cashmarl.networks.agents import InputSpec, make_agent_network
@@ -412,6 +420,7 @@ def evaluate_trained(
     check_team_size(config, trained_size, teamset.team_size)
     label = teams if isinstance(teams, str) and teams in TEAM_CHOICES else "file"
     own_teams = label == "train" and trained.seed_teams is not None and teamset.team_size == trained_size
+    teamset = _with_member_orders(teamset, member_orders, own_teams)
 
     cache = _EVALUATORS if cache is None else cache
     cache_key = (config_lib.dump_yaml(config), teamset.team_size, int(episodes), change_key)
@@ -477,8 +486,22 @@ def evaluate_trained(
         "episodes": int(episodes),
         "seed": int(seed),
         "capability_change": _describe_change(evaluator.env, evaluator.change),
+        "member_orders": member_orders,
     }
     return EvalResult(info=info, per_seed=per_seed, snd_matrix=np.asarray(snd_matrix), per_team=per_team)
+
+
+def _with_member_orders(teamset, member_orders, own_teams: bool):
+    """``teamset`` for ``member_orders`` (:data:`MEMBER_ORDER_CHOICES`); one-line ValueError for a bad value, or
+    for ``"all"`` on the fixed team of each seed (INDV / RNN-ID), which is not a table."""
+    if member_orders not in MEMBER_ORDER_CHOICES:
+        raise ValueError(f"member_orders={member_orders!r} is not allowed; choose {' or '.join(MEMBER_ORDER_CHOICES)}")
+    if member_orders == "listed":
+        return teamset
+    if own_teams:
+        raise ValueError("member_orders='all' needs a team table or pool; this run's 'train' teams are one fixed "
+                         "team per seed (evaluate them in every order with a team file)")
+    return teamset.every_order()
 
 
 def _open_config(run_dir) -> config_lib.TrainConfig:
@@ -497,16 +520,19 @@ def _trained_team_size(config: config_lib.TrainConfig) -> int:
 
 
 def evaluate_run(run_dir, teams="test", *, episodes: int = 32, seed: int = 0, update: int | None = None,
-                 capability_change=None) -> EvalResult:
-    """``cashmarl eval``: :func:`load_run` then :func:`evaluate_trained`. The team choice and the capability change
-    are checked against the run's config before the checkpoint is loaded, so bad input fails fast."""
+                 capability_change=None, member_orders: str = "listed") -> EvalResult:
+    """``cashmarl eval``: :func:`load_run` then :func:`evaluate_trained`. The team choice, the member orders and the
+    capability change are checked against the run's config before the checkpoint is loaded, so bad input fails
+    fast."""
     config = _open_config(run_dir)
     teamset = resolve_eval_teams(config, teams)
     check_team_size(config, _trained_team_size(config), teamset.team_size)
+    own_teams = teams == "train" and config.task.team_sampling == "fixed-per-seed"
+    teamset = _with_member_orders(teamset, member_orders, own_teams)
     if capability_change is not None:
         _eval_env(config, teamset, capability_change)  # the task must declare what the change degrades
     return evaluate_trained(load_run(run_dir, update=update), teams, episodes=episodes, seed=seed,
-                            capability_change=capability_change)
+                            capability_change=capability_change, member_orders=member_orders)
 
 
 _METRIC_ORDER = ("team_return", "success", "fires_extinguished", "makespan", "snd")
@@ -530,10 +556,15 @@ def format_result(result: EvalResult, summary: dict | None = None) -> str:
     teams = f"{info['num_teams']} teams" if info["num_teams"] else "a robot pool"
     if info["teams"].startswith("train (each"):
         teams = "one fixed team per seed"
+    if info.get("member_orders") == "all" and info["num_teams"]:
+        teams = f"{info['num_teams']} teams: every member order of {info['num_teams'] // math.factorial(size)}"
+    # A named choice is the run's own setting, which may point elsewhere than its name (a run trained with
+    # task.test_teams=validation): say which file it is.
+    where = f"{info['teams']}, {info['team_source']}" if info["teams"] in TEAM_CHOICES else info["teams"]
     lines = [
         f"{info['algo']} / {info['task']} / {info['architecture']}: update {info['update']} "
         f"({info['env_steps']:,} env steps), {info['num_seeds']} seed(s)",
-        f"teams: {info['teams']} ({teams} of {size} robots, trained on {info['trained_team_size']}); "
+        f"teams: {where} ({teams} of {size} robots, trained on {info['trained_team_size']}); "
         f"{info['episodes']} greedy episodes per seed",
         *_change_lines(info.get("capability_change")),
         "",

@@ -237,6 +237,27 @@ class TeamSet:
                        split=split if split is not None else self.split,
                        description=description or self.description, source=f"{self.source} (selected)")
 
+    def every_order(self, *, max_teams: int = _MAX_ORDERED_DRAWS) -> TeamSet:
+        """Every member order of every explicit team, as explicit teams ``[T · N!, N, m]``.
+
+        Order-major: the first ``T`` rows are the teams as listed, the next ``T`` every team in its second order
+        (``itertools.permutations`` order), and so on, so that cycling evaluation episodes over the rows visits
+        every team equally whatever the episode count, and ``T · N!`` episodes play each (team, order) once. What a
+        policy loses here against the listed order is what it owes to how the table numbers the robots. A pool
+        already draws its members in random order and is returned unchanged. One-line ValueError past
+        ``max_teams`` rows.
+        """
+        if self.teams is None:
+            return self
+        count = self.teams.shape[0] * math.factorial(self.team_size)
+        if count > max_teams:
+            raise _fail(self.source, f"every member order of {self.teams.shape[0]} teams of {self.team_size} robots "
+                        f"is {count:,} teams, more than the {max_teams:,} allowed")
+        orders = np.array(list(itertools.permutations(range(self.team_size))))  # [N!, N], identity first
+        rows = self.teams[:, orders].transpose(1, 0, 2, 3).reshape(count, self.team_size, -1)
+        return TeamSet(self.task, self.capability_names, self.team_size, None, rows, split=self.split,
+                       description=f"{self.description} (every member order)".strip(), source=self.source)
+
     def enumerate(self) -> jnp.ndarray:
         """All explicit teams ``[T, N, m]`` float32, in table order (for deterministic evaluation)."""
         if self.teams is None:
