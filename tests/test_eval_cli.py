@@ -216,6 +216,15 @@ def test_every_member_order_plays_each_team_in_each_order_once(saved_run, tmp_pa
         evaluate.evaluate_run(saved_run[0], "test", episodes=2, member_orders="some")
 
 
+def test_every_member_order_of_each_seeds_own_team_is_refused_with_one_line(tmp_path):
+    root = tmp_path / "indv-tiny"
+    engine.train_from_config(config_lib.build_config("qmix", "firefighting", "indv", overrides=TINY), run_dir=root)
+    with pytest.raises(ValueError, match=r"^member_orders='all' needs a team table or pool; this run's 'train' "
+                                         r"teams are one fixed team per seed \(evaluate them in every order with a "
+                                         r"team file\)$"):
+        evaluate.evaluate_run(root, "train", episodes=2, member_orders="all")
+
+
 @pytest.mark.parametrize(
     "make_argv, message",
     [

@@ -527,8 +527,7 @@ def evaluate_run(run_dir, teams="test", *, episodes: int = 32, seed: int = 0, up
     config = _open_config(run_dir)
     teamset = resolve_eval_teams(config, teams)
     check_team_size(config, _trained_team_size(config), teamset.team_size)
-    own_teams = teams == "train" and config.task.team_sampling == "fixed-per-seed"
-    teamset = _with_member_orders(teamset, member_orders, own_teams)
+    teamset = _with_member_orders(teamset, member_orders, own_teams=False)  # the value and the team count
     if capability_change is not None:
         _eval_env(config, teamset, capability_change)  # the task must declare what the change degrades
     return evaluate_trained(load_run(run_dir, update=update), teams, episodes=episodes, seed=seed,
