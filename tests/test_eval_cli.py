@@ -202,8 +202,9 @@ def test_every_member_order_plays_each_team_in_each_order_once(saved_run, tmp_pa
     argv = [str(saved_run[0]), "--episodes", str(every.num_teams)]
     assert _eval(argv + ["--member-orders", "all", "--json", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "teams: test, team file 'cashmarl/tasks/data/firefighting_3_test.yaml' (60 teams: every member order of 10" \
-        in printed  # a named choice says which file it is (a run may point task.test_teams elsewhere)
+    # a named choice says which file it is (a run may point task.test_teams elsewhere)
+    assert ("teams: test, team file 'cashmarl/tasks/data/firefighting_3_test.yaml' (60 teams: every member order of "
+            "10 teams of 3 robots, trained on 3)") in printed
     rows = _team_file(tmp_path / "rows.yaml", every.teams.tolist())
     assert _eval(argv + ["--teams", str(rows), "--json", str(same)]) == 0
     data, want = json.loads(out.read_text()), json.loads(same.read_text())

@@ -556,7 +556,7 @@ def format_result(result: EvalResult, summary: dict | None = None) -> str:
     if info["teams"].startswith("train (each"):
         teams = "one fixed team per seed"
     if info.get("member_orders") == "all" and info["num_teams"]:
-        teams = f"{info['num_teams']} teams: every member order of {info['num_teams'] // math.factorial(size)}"
+        teams = f"{info['num_teams']} teams: every member order of {info['num_teams'] // math.factorial(size)} teams"
     # A named choice is the run's own setting, which may point elsewhere than its name (a run trained with
     # task.test_teams=validation): say which file it is.
     where = f"{info['teams']}, {info['team_source']}" if info["teams"] in TEAM_CHOICES else info["teams"]
