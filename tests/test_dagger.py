@@ -135,6 +135,14 @@ def test_bad_settings_give_one_line_errors():
         config_lib.build_config("dagger", "firefighting", "cash", overrides={"algorithm": {"iterations": 5}})
     with pytest.raises(ValueError, match="beta"):
         dagger.check_config(dagger.DAggerConfig(beta=1.5))
+    # The expert's tie-break rule is checked against the task's expert, before anything is built.
+    with pytest.raises(ValueError, match=r"algorithm.expert_tie_break='arrival' does not fit the mining expert: "
+                                         r"tie_break must be one of \('index', 'capacity'\)"):
+        config_lib.build_config("dagger", "mining", "cash", overrides={"algorithm": {"expert_tie_break": "arrival"}})
+    with pytest.raises(ValueError, match="algorithm.expert_tie_break='index' does not fit the material_transport "
+                                         "expert: unknown option 'tie_break'"):
+        config_lib.build_config("dagger", "material_transport", "cash",
+                                overrides={"algorithm": {"expert_tie_break": "index"}})
 
 
 def test_paper_preset_counts_episodes_and_reference_counts_are_per_env():

@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 
 import cashmarl
+from cashmarl.algorithms import dagger
 from cashmarl.tasks import mpe
 from cashmarl.tasks.experts import fire_assignments, first_best, rollout_success, set_partitions
 from cashmarl.tasks.firefighting import FirefightingState
 from cashmarl.tasks.mining import LANDMARK_POS, MiningState
+from cashmarl.training import config as config_lib
+from cashmarl.training import engine
 
 
 def stirling2(n, k):
@@ -105,13 +108,21 @@ def _arrival_oracle(state):
     return fires[best[1]]  # each robot's target: its fire's centre
 
 
-def _assert_expert_steers_to(task, states, oracle, **options):
-    """The task's expert drives every robot towards the target the plain-Python ``oracle`` picks."""
-    expert = jax.jit(cashmarl.expert_policy(task, **options))
+def _steers_to(expert, states, oracle):
+    """Per state, whether ``expert`` drives every robot towards the target the plain-Python ``oracle`` picks."""
+    expert = jax.jit(expert)
+    agrees = []
     for state in states:
         want = mpe.greedy_direction_actions(state.agent_pos, jnp.asarray(oracle(state), jnp.float32))
         got = expert(jax.random.PRNGKey(0), state)
-        np.testing.assert_array_equal([int(got[f"agent_{i}"]) for i in range(len(got))], np.asarray(want))
+        agrees.append(np.array_equal([int(got[f"agent_{i}"]) for i in range(len(got))], np.asarray(want)))
+    return agrees
+
+
+def _assert_expert_steers_to(task, states, oracle, **options):
+    """The task's expert drives every robot towards the target the plain-Python ``oracle`` picks."""
+    agrees = _steers_to(cashmarl.expert_policy(task, **options), states, oracle)
+    assert all(agrees), f"the {task} expert {options} departs from the oracle on states {np.flatnonzero(~np.array(agrees))}"
 
 
 def test_firefighting_expert_breaks_ties_by_the_last_robots_arrival():
@@ -186,6 +197,34 @@ def test_mining_expert_breaks_ties_by_capacity_sent_then_distance():
     _assert_expert_steers_to("mining", _random_mining_states(40), _capacity_oracle, tie_break="capacity")
     with pytest.raises(ValueError, match="tie_break must be one of"):
         cashmarl.expert_policy("mining", tie_break="arrival")
+
+
+def test_dagger_labels_with_the_tie_break_its_config_names():
+    """``algorithm.expert_tie_break`` reaches the expert DAgger imitates (rows D20 / D28 without a patch); the
+    states are ones where the default rule labels otherwise, so the check can fail."""
+    states = _random_mining_states(40)
+
+    def dagger_expert(**algorithm):
+        config = config_lib.build_config("dagger", "mining", "cash", overrides={"algorithm": algorithm})
+        return engine.build_algorithm(config).expert
+
+    assert all(_steers_to(dagger_expert(expert_tie_break="capacity"), states, _capacity_oracle))
+    assert not all(_steers_to(dagger_expert(), states, _capacity_oracle))  # the default ('index') differs somewhere
+
+
+def test_a_named_tie_break_wins_over_the_reference_experts():
+    """``reference_expert`` with ``expert_tie_break='arrival'``: the reference's set partitions, ties by arrival."""
+    states = _random_fire_states(40, seed=3)
+    combined = dagger.expert_for("firefighting", True, "arrival")
+    want = cashmarl.expert_policy("firefighting", assignment="reference", tie_break="arrival")
+    reference = dagger.expert_for("firefighting", True)
+
+    def acts(expert):
+        expert = jax.jit(expert)
+        return [[int(a) for a in expert(jax.random.PRNGKey(0), s).values()] for s in states]
+
+    assert acts(combined) == acts(want)
+    assert acts(combined) != acts(reference)
 
 
 def test_mining_capacity_tie_break_follows_the_robots_not_their_numbers():

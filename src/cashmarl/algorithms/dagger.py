@@ -96,6 +96,11 @@ class DAggerConfig:
     reference_expert: bool = False
     """Imitate the reference code's expert (the task's ``reference_expert_options``; Firefighting: only set partitions
     of the robots, docs/deviations.md, experts); False = our expert (Firefighting: every robot-to-fire assignment)."""
+    expert_tie_break: str = ""
+    """The expert's rule among equally good plans (its ``tie_break`` option; docs/tasks.md, "Expert policies"): Firefighting
+    'arrival' or 'index', Mining 'index' or 'capacity'. '' = the expert's own default (Firefighting 'arrival',
+    Mining 'index'; with ``reference_expert`` the reference's 'index'); a value given here wins over
+    ``reference_expert``'s. The Robotarium experts have no ties to break, so they take none."""
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -343,7 +348,7 @@ class DAgger:
         algo = self.algo
         check_config(algo)
         self.env, self.test_env = rollout.make_task_envs(config.task)
-        self.expert = expert_for(config.task.name, algo.reference_expert)
+        self.expert = expert_for(config.task.name, algo.reference_expert, algo.expert_tie_break)
         self.agent_network = make_agent_network(agent_network_config(config), InputSpec.from_env(self.env))
         self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
         self.episode_length = episode_length(self.env)
@@ -540,6 +545,7 @@ def check(config) -> None:
     """Rejects DAgger settings that cannot run (TrainConfig level), one-line ValueError."""
     algorithm = config.algorithm
     check_config(algorithm)
+    expert_for(config.task.name, algorithm.reference_expert, algorithm.expert_tie_break)  # the task-dependent options
     per_iteration = steps_per_iteration(algorithm, task_entry(config.task.name).max_steps)
     iterations = -(-config.run.total_timesteps // per_iteration)
     if iterations != algorithm.iterations:
@@ -551,11 +557,22 @@ def check(config) -> None:
 
 
 @functools.lru_cache(maxsize=16)
-def expert_for(task: str, reference_expert: bool = False):
+def expert_for(task: str, reference_expert: bool = False, tie_break: str = ""):
     """The task's expert from its registry entry; ``reference_expert`` adds the entry's
-    ``reference_expert_options`` (Firefighting: the reference's set-partition expert). Cached, so DAgger instances of
-    one task share one expert function (and the compiled initial collection keyed on it)."""
-    return task_entry(task).make_expert(reference=reference_expert)
+    ``reference_expert_options`` (Firefighting: the reference's set-partition expert), a non-empty ``tie_break`` the
+    expert's ``tie_break`` option (winning over the reference's). Cached, so DAgger instances of one task share one
+    expert function (and the compiled initial collection keyed on it).
+
+    Raises:
+      ValueError: one line naming ``algorithm.expert_tie_break`` when the task's expert does not take the rule.
+    """
+    options = {"tie_break": tie_break} if tie_break else {}
+    try:
+        return task_entry(task).make_expert(reference=reference_expert, **options)
+    except ValueError as error:
+        if not tie_break:
+            raise
+        raise ValueError(f"algorithm.expert_tie_break={tie_break!r} does not fit the {task} expert: {error}") from None
 
 
 build = DAgger.build
