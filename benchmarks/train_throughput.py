@@ -356,7 +356,8 @@ def main(argv=None) -> int:
         for r in results:
             print(f"{r['case']:<14}{r['seeds']:>3} seed(s): {r['env_steps_per_s']:>9,.0f} env-steps/s (median chunk; "
                   f"mean {r['env_steps_per_s_mean']:,.0f}); per update {r['wall_ms_per_update']:.1f} ms wall, "
-                  f"{r['cpu_ms_per_update']:.1f} ms CPU; compile {r['compile_s']:.1f} s")
+                  f"{r['cpu_ms_per_update']:.1f} ms CPU; compile {r['compile_s']:.1f} s (the training chunk; "
+                  f"before it the build and the per-seed init {r['init_s']:.1f} s)")
         results_table = []
     else:
         results_table = results

@@ -4,6 +4,10 @@ Each optimisation keeps its previous implementation here, as a plain reference, 
 losses) computed both ways must agree within float tolerance, with a fixed seed.
 """
 
+import os
+import subprocess
+import sys
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -280,6 +284,70 @@ def test_a_chunk_compiled_with_the_cpu_options_gives_the_default_compilations_nu
     for a, b in zip(jax.tree.leaves(ours[0]), jax.tree.leaves(default[0])):
         if not jnp.issubdtype(a.dtype, jnp.floating):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # keys, counters, actions taken
+
+
+def _host_programs(algorithm):
+    """An algorithm's once-per-seed host programs that :func:`engine.jit_host` compiles, with example arguments."""
+    key = jax.random.PRNGKey(5)
+    if hasattr(algorithm, "_init_actor"):  # MAPPO
+        return {"actor init": (algorithm.actor.init, (key,)), "critic init": (algorithm.critic.init, (key,))}
+    if hasattr(algorithm, "_init_state"):  # QMIX
+        team = jnp.zeros((algorithm.num_agents, algorithm.train_env.num_capabilities), jnp.float32)
+        return {"init": (algorithm._init_state, (key, team))}
+    return {"parameter init": (algorithm.agent_network.init, (key,))}  # DAgger: op by op before
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("algo, architecture", [("mappo", "cash"), ("qmix", "cash"), ("dagger", "cash"),
+                                                ("dagger", "indv")])
+def test_inits_compiled_with_the_cpu_options_are_the_previous_inits_bit_for_bit(algo, architecture):
+    """``engine.jit_host``: the inits at -O1 give exactly the numbers of the -O2 jit they replace (MAPPO, QMIX) and of
+    the op-by-op init (DAgger, whose every primitive XLA compiled at -O2 before): random draws, QR and scaling have
+    no multiply-adds to contract differently."""
+    if jax.default_backend() != "cpu":
+        pytest.skip("the options apply on CPU only")
+    overrides = {"run": {"num_seeds": 1, "progress": False, "tensorboard": False},
+                 "network": {"hidden_dim": 16, "hyper_hidden_dim": 8}}
+    preset = "cpu" if algo == "dagger" else "paper"
+    config = config_lib.build_config(algo, "mining", architecture, overrides=overrides, preset_name=preset)
+    algorithm = engine.build_algorithm(config)
+    for name, (fn, args) in _host_programs(algorithm).items():
+        lowered = jax.jit(fn).lower(*args)
+        ours = lowered.compile(dict(engine.CPU_COMPILER_OPTIONS))(*args)
+        previous = lowered.compile({"xla_backend_optimization_level": 2})(*args)
+        leaves = jax.tree.leaves(ours)
+        assert len(leaves) == len(jax.tree.leaves(previous)) and leaves, name
+        for a, b in zip(leaves, jax.tree.leaves(previous)):
+            if jax.dtypes.issubdtype(a.dtype, jax.dtypes.prng_key):
+                a, b = jax.random.key_data(a), jax.random.key_data(b)
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=name)
+
+
+_OP_BY_OP_CHECK = """
+import jax, numpy as np
+from cashmarl.training import config as config_lib, engine
+config = config_lib.build_config("dagger", "mining", "{architecture}", preset_name="cpu",
+                                 overrides={{"network": {{"hidden_dim": 16, "hyper_hidden_dim": 8}}}})
+network = engine.build_algorithm(config).agent_network
+key = jax.random.PRNGKey(5)
+pairs = list(zip(jax.tree.leaves(network.init(key)), jax.tree.leaves(engine.jit_host(network.init)(key))))
+print(len(pairs), all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in pairs))
+"""
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("architecture", ["cash", "indv"])
+def test_dagger_init_in_one_program_is_its_op_by_op_init_bit_for_bit(architecture):
+    """DAgger initialised its parameters op by op, each primitive compiled at XLA's default -O2; ``jit_host`` makes
+    it one -O1 program with the same numbers. In a process of its own: this suite compiles everything at -O0."""
+    if jax.default_backend() != "cpu":
+        pytest.skip("the options apply on CPU only")
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    result = subprocess.run([sys.executable, "-c", _OP_BY_OP_CHECK.format(architecture=architecture)], env=env,
+                            capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr[-2000:]
+    count, equal = result.stdout.split()[-2:]
+    assert int(count) > 0 and equal == "True", result.stdout
 
 
 # ---------------------------------------------------------------------------------------------------------------

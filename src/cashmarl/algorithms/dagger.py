@@ -42,7 +42,7 @@ from cashmarl.tasks.registry import task_entry
 from cashmarl.training import config as config_lib
 from cashmarl.training import optim, rollout, seeding
 from cashmarl.training.config import agent_network_config
-from cashmarl.training.engine import ProgramCache
+from cashmarl.training.engine import ProgramCache, jit_host
 
 BETA_SCHEDULES = ("linear", "constant-1")
 LOSSES = ("cross-entropy", "mse")
@@ -350,6 +350,7 @@ class DAgger:
         self.env, self.test_env = rollout.make_task_envs(config.task)
         self.expert = expert_for(config.task.name, algo.reference_expert, algo.expert_tie_break)
         self.agent_network = make_agent_network(agent_network_config(config), InputSpec.from_env(self.env))
+        self._init_params = jit_host(self.agent_network.init)  # one program, not hundreds of op-by-op kernels
         self.fixed_teams = config.task.team_sampling == "fixed-per-seed"
         self.episode_length = episode_length(self.env)
         self.rounds_per_iteration = _rounds(algo, algo.trajectories_per_iteration, "trajectories_per_iteration")
@@ -384,7 +385,7 @@ class DAgger:
         side, never under vmap)."""
         team = seeding.seed_team(self.env.teams, self.config.run, seed) if self.fixed_teams else None
         key_params, key_data, key_train = jax.random.split(key, 3)
-        params = self.agent_network.init(key_params)  # outside vmap: orthogonal inits use QR (docs/architecture.md)
+        params = self._init_params(key_params)  # outside vmap: orthogonal inits use QR (docs/architecture.md)
         buffer = _initial_buffer(self.env, self.expert, self.algo, key_data, team)
         average = None if self.averager is None else (params, self.averager.init(params))
         return DAggerState(params=params, opt_state=self.optimizer.init(params), buffer=buffer,

@@ -40,7 +40,7 @@ from cashmarl.training import rollout as shared_rollout
 from cashmarl.training import seeding
 from cashmarl.training.config import (agent_network_config, architecture_of, cpu_team_section, paper_network_widths,
                                      paper_team_section)
-from cashmarl.training.engine import ProgramCache
+from cashmarl.training.engine import ProgramCache, jit_host
 
 
 @dataclass(frozen=True)
@@ -364,9 +364,9 @@ class MAPPO:
         self.critic_optimiser = optim.clipped(optax.adam(critic_schedule, eps=self.algo.adam_eps),
                                               self.algo.max_grad_norm)
         self.greedy = shared_rollout.greedy_policy(self.actor)  # argmax logits = the categorical's mode
-        self._init_actor = jax.jit(self.actor.init)
-        self._init_critic = jax.jit(self.critic.init)
-        self._init_envs = jax.jit(self._reset)
+        self._init_actor = jit_host(self.actor.init)
+        self._init_critic = jit_host(self.critic.init)
+        self._init_envs = jit_host(self._reset)
 
     def _initial_envs(self, key, team):
         if self.algo.windows_cross_episodes:

@@ -41,7 +41,7 @@ from cashmarl.training import config as config_lib
 from cashmarl.training import optim
 from cashmarl.training import rollout
 from cashmarl.training import seeding
-from cashmarl.training.engine import ProgramCache
+from cashmarl.training.engine import ProgramCache, jit_host
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,7 @@ class QMIX:
             optax.adamw(learning_rate=schedule, eps=algo.adam_eps, weight_decay=algo.weight_decay), algo.max_grad_norm
         )
         # jit (one seed, never vmapped): one compile instead of hundreds of tiny op-by-op kernels per seed.
-        self._init_jit = jax.jit(self._init_state)
+        self._init_jit = jit_host(self._init_state)
         self.evaluator = rollout.config_evaluator(config, self.train_env, self.test_env, self.agent_network)
 
     # ------------------------------------------------------------------------------------------------ state

@@ -223,6 +223,14 @@ def compiler_options() -> dict:
     return {name: value for name, value in CPU_COMPILER_OPTIONS.items() if f"--{name}=" not in flags}
 
 
+def jit_host(fn: Callable, **jit_options) -> Callable:
+    """``jax.jit(fn, **jit_options)`` compiled with :func:`compiler_options`, for an algorithm's host-side programs
+    that run once per seed (``init``): they compile up to 2x faster at -O1 and give the same numbers bit for bit
+    (tests/test_optimisation_equivalence.py); a parameter init run op by op instead compiles every primitive on its
+    own, none of them big enough for the persistent compilation cache."""
+    return jax.jit(fn, compiler_options=compiler_options(), **jit_options)
+
+
 def compile_chunk(algorithm: Algorithm, length: int, states):
     """The compiled :func:`_chunk_program` for ``states`` (stacked over seeds), with :func:`compiler_options`."""
     return _chunk_program(algorithm, length).lower(states).compile(compiler_options())
