@@ -150,7 +150,7 @@ def mining_expert(tie_break: str = "index"):
       more of), then the least summed distance of the empty robots to their deposits' target points, then the
       lowest index. A function of capabilities, payloads and positions, so renumbering the robots renumbers the
       actions. DAgger's learner fits the training teams better with it but generalises worse (docs/learning.md,
-      D20), so it is not the default.
+      D20, D28, D33), so it is not the default.
 
     An empty robot heads for its material's deposit, a loaded one for the site; the target point is half-way from
     the origin to the landmark (the reference's quirk; ref. 45).
