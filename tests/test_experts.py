@@ -122,7 +122,8 @@ def _steers_to(expert, states, oracle):
 def _assert_expert_steers_to(task, states, oracle, **options):
     """The task's expert drives every robot towards the target the plain-Python ``oracle`` picks."""
     agrees = _steers_to(cashmarl.expert_policy(task, **options), states, oracle)
-    assert all(agrees), f"the {task} expert {options} departs from the oracle on states {np.flatnonzero(~np.array(agrees))}"
+    departs = np.flatnonzero(~np.array(agrees))
+    assert not departs.size, f"the {task} expert {options} departs from the oracle on states {departs}"
 
 
 def test_firefighting_expert_breaks_ties_by_the_last_robots_arrival():

@@ -97,9 +97,9 @@ class DAggerConfig:
     """Imitate the reference code's expert (the task's ``reference_expert_options``; Firefighting: only set partitions
     of the robots, docs/deviations.md, experts); False = our expert (Firefighting: every robot-to-fire assignment)."""
     expert_tie_break: str = ""
-    """The expert's rule among equally good plans (its ``tie_break`` option; docs/tasks.md, "Expert policies"): Firefighting
-    'arrival' or 'index', Mining 'index' or 'capacity'. '' = the expert's own default (Firefighting 'arrival',
-    Mining 'index'; with ``reference_expert`` the reference's 'index'); a value given here wins over
+    """The expert's rule among equally good plans (its ``tie_break`` option; docs/tasks.md, "Expert policies"):
+    Firefighting 'arrival' or 'index', Mining 'index' or 'capacity'. '' = the expert's own default (Firefighting
+    'arrival', Mining 'index'; with ``reference_expert`` the reference's 'index'); a value given here wins over
     ``reference_expert``'s. The Robotarium experts have no ties to break, so they take none."""
 
 
