@@ -217,12 +217,20 @@ def test_every_member_order_plays_each_team_in_each_order_once(saved_run, tmp_pa
         evaluate.evaluate_run(saved_run[0], "test", episodes=2, member_orders="some")
 
 
-def test_every_member_order_of_each_seeds_own_team_is_refused_with_one_line(tmp_path):
+def test_every_member_order_of_each_seeds_own_team_is_refused_with_one_line(tmp_path, monkeypatch):
     root = tmp_path / "indv-tiny"
     engine.train_from_config(config_lib.build_config("qmix", "firefighting", "indv", overrides=TINY), run_dir=root)
-    with pytest.raises(ValueError, match=r"^member_orders='all' needs a team table or pool; this run's 'train' "
-                                         r"teams are one fixed team per seed \(evaluate them in every order with a "
-                                         r"team file\)$"):
+    message = (r"^member_orders='all' needs a team table or pool; this run's 'train' teams are one fixed team per "
+               r"seed \(evaluate them in every order with a team file\)$")
+    trained = evaluate.load_run(root)
+    with pytest.raises(ValueError, match=message):
+        evaluate.evaluate_trained(trained, "train", episodes=2, member_orders="all")
+
+    def no_loading(*args, **kwargs):
+        raise AssertionError("the checkpoint was loaded before the member orders were checked")
+
+    monkeypatch.setattr(evaluate, "load_run", no_loading)
+    with pytest.raises(ValueError, match=message):  # from the run's config alone, before the checkpoint loads
         evaluate.evaluate_run(root, "train", episodes=2, member_orders="all")
 
 

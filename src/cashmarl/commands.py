@@ -69,6 +69,8 @@ def _capability_change(text: str) -> str:
 
 
 def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    from cashmarl.evaluation.evaluate import MEMBER_ORDER_CHOICES
+
     parser.description = (
         "Load a run folder's newest checkpoint (any algorithm, any architecture) and evaluate every seed greedily "
         "on the run's training teams, the paper's unseen test teams or your own team file. Prints a table; "
@@ -88,7 +90,7 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
                         help="evaluate zero-shot under the paper's online change: 'failure' (one robot's degradable "
                              "capabilities x0.25 after step max_steps // 2) or 'battery-drain' (every robot's x the "
                              "task's rate after every step); see docs/evaluation.md")
-    parser.add_argument("--member-orders", default="listed", choices=("listed", "all"),
+    parser.add_argument("--member-orders", default="listed", choices=MEMBER_ORDER_CHOICES,
                         help="'listed' (default): the teams as their file lists them; 'all': every member order of "
                              "every team, episodes cycled over them (T x N! episodes play each once): what the "
                              "policy owes to how the robots are numbered")

@@ -419,7 +419,7 @@ def evaluate_trained(
     trained_size = trained.network.spec.num_agents
     check_team_size(config, trained_size, teamset.team_size)
     label = teams if isinstance(teams, str) and teams in TEAM_CHOICES else "file"
-    own_teams = label == "train" and trained.seed_teams is not None and teamset.team_size == trained_size
+    own_teams = _evaluates_own_teams(config, teams, teamset, trained_size)
     teamset = _with_member_orders(teamset, member_orders, own_teams)
 
     cache = _EVALUATORS if cache is None else cache
@@ -491,6 +491,13 @@ def evaluate_trained(
     return EvalResult(info=info, per_seed=per_seed, snd_matrix=np.asarray(snd_matrix), per_team=per_team)
 
 
+def _evaluates_own_teams(config: config_lib.TrainConfig, teams, teamset, trained_size: int) -> bool:
+    """Whether ``teams`` means each seed's own fixed training team (``"train"`` of a ``fixed-per-seed`` run, at the
+    trained size: INDV / RNN-ID), which :func:`load_run` restores as ``TrainedRun.seed_teams``."""
+    return (isinstance(teams, str) and teams == "train" and config.task.team_sampling == "fixed-per-seed"
+            and teamset.team_size == trained_size)
+
+
 def _with_member_orders(teamset, member_orders, own_teams: bool):
     """``teamset`` for ``member_orders`` (:data:`MEMBER_ORDER_CHOICES`); one-line ValueError for a bad value, or
     for ``"all"`` on the fixed team of each seed (INDV / RNN-ID), which is not a table."""
@@ -526,8 +533,9 @@ def evaluate_run(run_dir, teams="test", *, episodes: int = 32, seed: int = 0, up
     fast."""
     config = _open_config(run_dir)
     teamset = resolve_eval_teams(config, teams)
-    check_team_size(config, _trained_team_size(config), teamset.team_size)
-    teamset = _with_member_orders(teamset, member_orders, own_teams=False)  # the value and the team count
+    trained_size = _trained_team_size(config)
+    check_team_size(config, trained_size, teamset.team_size)
+    teamset = _with_member_orders(teamset, member_orders, _evaluates_own_teams(config, teams, teamset, trained_size))
     if capability_change is not None:
         _eval_env(config, teamset, capability_change)  # the task must declare what the change degrades
     return evaluate_trained(load_run(run_dir, update=update), teams, episodes=episodes, seed=seed,
