@@ -48,6 +48,16 @@ def train_to_target(config, run_dir: Path) -> dict:
             "id": metrics["eval_id/success"]["mean"], "ood": metrics["eval_ood/success"]["mean"]}
 
 
+def print_seed_rows(rows: list[dict]) -> None:
+    """The per-seed table both seed benchmarks print under their heading, one line per :func:`train_to_target` row."""
+    header = f"{'seed':>4}{'reached':>9}{'env steps':>12}{'wall s':>9}{'compile s':>11}{'ID':>7}{'OOD':>7}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        print(f"{r['seed']:>4}{str(r['reached']):>9}{r['env_steps']:>12,}{r['wall_s']:>9.0f}"
+              f"{r['compile_s']:>11.1f}{r['id']:>7.2f}{r['ood']:>7.2f}")
+
+
 def median(values: list[float]) -> float:
     ordered = sorted(values)
     mid = len(ordered) // 2
@@ -85,12 +95,7 @@ def main(argv=None) -> int:
 
     print(f"{args.algo.upper()} {args.arch} {args.task}, preset {args.preset}: target OOD success >= {target:.2f} "
           f"(paper CASH), limit {args.minutes:g} min per seed{'; ' + ' '.join(args.overrides) if args.overrides else ''}")
-    header = f"{'seed':>4}{'reached':>9}{'wall s':>8}{'compile s':>11}{'env steps':>12}{'ID':>7}{'OOD':>7}"
-    print(header)
-    print("-" * len(header))
-    for r in rows:
-        print(f"{r['seed']:>4}{str(r['reached']):>9}{r['wall_s']:>8.0f}{r['compile_s']:>11.1f}{r['env_steps']:>12,}"
-              f"{r['id']:>7.2f}{r['ood']:>7.2f}")
+    print_seed_rows(rows)
     reached = [r["wall_s"] for r in rows if r["reached"]]
     print(f"reached the target: {len(reached)}/{len(rows)} seeds"
           + (f"; median time to it {median(reached):.0f} s" if reached else ""))

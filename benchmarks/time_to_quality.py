@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from cashmarl.training import config as C  # noqa: E402
 import reference_figures  # noqa: E402  (this folder is on sys.path)
-from seed_robustness import PAPER_CASH_OOD, train_to_target  # noqa: E402
+from seed_robustness import PAPER_CASH_OOD, print_seed_rows, train_to_target  # noqa: E402
 
 GOAL = 10.0  # times shorter than the reference's wall-clock, in every cell
 DEFAULT_CELLS = ("qmix:firefighting", "qmix:mining", "mappo:firefighting", "mappo:mining")
@@ -100,12 +100,7 @@ def main(argv=None) -> int:
         print(f"\ntime to {algo.upper()} {args.arch} {task} OOD success >= {target:.2f} (preset {args.preset}, "
               f"budget {config.run.total_timesteps:,}; greedy, {args.eval_episodes} episodes per team set every "
               f"{args.eval_interval:,} env steps{'; ' + ' '.join(args.overrides) if args.overrides else ''})")
-        header = f"{'seed':>4}{'reached':>9}{'env steps':>12}{'wall s':>9}{'compile s':>11}{'ID':>7}{'OOD':>7}"
-        print(header)
-        print("-" * len(header))
-        for r in rows:
-            print(f"{r['seed']:>4}{str(r['reached']):>9}{r['env_steps']:>12,}{r['wall_s']:>9.0f}"
-                  f"{r['compile_s']:>11.1f}{r['id']:>7.2f}{r['ood']:>7.2f}")
+        print_seed_rows(rows)
         summaries.append(cell_summary(algo, task, rows, reference))
         print(summaries[-1])
         out = Path(args.out)

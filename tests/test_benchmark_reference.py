@@ -96,6 +96,20 @@ def test_every_time_to_quality_ratio_names_its_condition(reference):
     assert "not reached" in never and "misses" in never
 
 
+def test_the_seed_benchmarks_print_one_line_per_seed_with_its_figures(capsys):
+    """``seed_robustness.py`` and ``time_to_quality.py`` share one per-seed table (``print_seed_rows``)."""
+    rows = [{"seed": 3, "reached": True, "env_steps": 1_250_000, "wall_s": 412.4, "compile_s": 8.26, "id": 0.97,
+             "ood": 0.881},
+            {"seed": 4, "reached": False, "env_steps": 3_000_000, "wall_s": 903.0, "compile_s": 7.0, "id": 0.5,
+             "ood": 0.25}]
+    time_to_quality.print_seed_rows(rows)
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 + len(rows)  # header, rule, one line per seed
+    assert lines[0].split() == ["seed", "reached", "env", "steps", "wall", "s", "compile", "s", "ID", "OOD"]
+    assert lines[2].split() == ["3", "True", "1,250,000", "412", "8.3", "0.97", "0.88"]
+    assert lines[3].split() == ["4", "False", "3,000,000", "903", "7.0", "0.50", "0.25"]
+
+
 def test_no_benchmark_script_or_doc_hard_codes_a_reference_figure(reference):
     """The data file is the one place: the scripts read it; prose may quote like-for-like figures only."""
     not_like = [e for e in reference["throughput"] if not e["like_for_like"]]
