@@ -3,6 +3,8 @@
 Success-rate and timing targets are benchmark figures (benchmarks/seed_robustness.py, docs/learning.md), not tests.
 """
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -30,7 +32,10 @@ def test_every_algorithm_and_task_has_a_cpu_preset_and_paper_stays_the_papers(al
         rnn = build_config(algo, task, "rnn-exp", preset_name="cpu")
         assert rnn.algorithm.critic_hidden_dim == 0 and rnn.network.hidden_dim == 128
     if algo == "qmix":
-        assert cpu.algorithm == paper.algorithm  # only the budget differs
+        # the budget differs; Firefighting copies its targets 4x as often (learning.md QF1r / QF2)
+        target_interval = {"firefighting": 50, "mining": 200}[task]
+        assert cpu.algorithm == dataclasses.replace(paper.algorithm, target_update_interval=target_interval)
+        assert paper.algorithm.target_update_interval == 200
         assert cpu.run.total_timesteps == 3_000_000  # Mining too: at 1.5M seeds stall on unseen teams (learning.md Q5)
     if algo == "dagger":  # the wider learner; Mining with half the gradient steps (learning.md, D1-D6, DF6-DF11)
         rnn = build_config(algo, task, "rnn-exp", preset_name="cpu").network.hidden_dim
