@@ -413,7 +413,7 @@ CPU_TIMESTEPS = {"firefighting": 3_000_000, "mining": 3_000_000}
 # Firefighting copies the online networks to the targets every 50 updates (20k env steps) instead of the paper's 200:
 # the seeds take off ~0.5M env steps sooner and end higher (rows QF1r / QF2, 5 seeds at 3M: validation success
 # 0.59 +- 0.02 -> 0.64 +- 0.04, at or above on every seed; ID 0.91 -> 0.95). Mining keeps 200 (row Q3: within noise).
-CPU_ALGORITHM = {"firefighting": {"target_update_interval": 50}}
+CPU_TASK_ALGORITHM = {"firefighting": {"target_update_interval": 50}}
 # Robotarium tasks on a CPU (docs/robotarium.md, "Training"; not yet ablated): the JaxMARL QMIX widths (CASH 64/32,
 # RNNs 128: the paper's CASH/RNN parameter ratio at a quarter of the compute), 300k env steps, one gradient step per
 # update (gradient steps dominate the cost on a CPU) and the paper table's learning rate 5e-4 with linear decay
@@ -428,7 +428,7 @@ CPU_ROBOTARIUM = {"run": {"total_timesteps": 300_160, "chunk_updates": 67, "eval
 def cpu_preset(task: str, architecture: str) -> dict:
     """The paper's QMIX with a CPU-sized budget (3M env steps for Firefighting and Mining), evaluation every 250k;
     Firefighting trains on the teams that can cover both fires (``config.CPU_TRAIN_TEAMS``) and updates its target
-    networks every 50 updates (:data:`CPU_ALGORITHM`).
+    networks every 50 updates (:data:`CPU_TASK_ALGORITHM`).
     Robotarium tasks: :data:`CPU_ROBOTARIUM` on the EPyMARL settings with CPU-sized networks."""
     overrides = preset(task, architecture)
     if task in EPYMARL_TASKS:
@@ -439,8 +439,8 @@ def cpu_preset(task: str, architecture: str) -> dict:
         overrides["run"] = dict(CPU_ROBOTARIUM["run"])
         return overrides
     overrides["run"] = {"total_timesteps": CPU_TIMESTEPS[task], "eval_interval": 250_000}
-    if task in CPU_ALGORITHM:
-        overrides["algorithm"] = {**overrides.get("algorithm", {}), **CPU_ALGORITHM[task]}
+    if task in CPU_TASK_ALGORITHM:
+        overrides["algorithm"] = {**overrides.get("algorithm", {}), **CPU_TASK_ALGORITHM[task]}
     overrides.update(config_lib.cpu_team_section(task, architecture))
     return overrides
 
