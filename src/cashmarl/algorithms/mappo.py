@@ -35,7 +35,7 @@ from cashmarl.tasks.base import PolicyInputs
 from cashmarl.tasks.registry import task_entry
 from cashmarl.training import config as config_lib
 from cashmarl.training import optim
-from cashmarl.training.normalisation import RunningMeanStd
+from cashmarl.networks.normalisation import RunningMeanStd
 from cashmarl.training import rollout as shared_rollout
 from cashmarl.training import seeding
 from cashmarl.training.config import (agent_network_config, architecture_of, cpu_team_section, paper_network_widths,
@@ -89,6 +89,12 @@ class MAPPOConfig:
     """Train the critic on value targets standardised by their running mean / std and de-standardise its outputs
     for GAE (MAPPO's value normalisation; the reference has none). Off in the paper and cpu presets (the seed
     ablation of docs/learning.md found no gain)."""
+    observation_normalisation: bool = False
+    """Standardise every feature of the actor's input (task observation and capabilities) by running statistics of
+    every robot-step seen in training, clipped to ±10 (the agent network's ``input_normalisation``; the statistics
+    live in the actor's parameters, so evaluation, rendering and checkpoints use them as they are, and are merged
+    after each update's epochs, so a rollout and the epochs on it see the same ones). The critic's input stays raw.
+    Off in the paper and cpu presets (docs/learning.md, MAPPO Mining)."""
     critic_hidden_dim: int = 0
     """Critic width (encoder, GRU, hidden layer); 0 = the actor's hidden_dim, as in the reference runs (CASH 32,
     RNNs 128; docs/deviations.md, "MAPPO FC / GRU widths")."""
@@ -313,6 +319,8 @@ def actor_network_config(config) -> AgentNetworkConfig:
     network = agent_network_config(config)
     if network.architecture.value == "cash":
         network = dataclasses.replace(network, generated_layer=config.algorithm.generated_layer)
+    if config.algorithm.observation_normalisation:
+        network = dataclasses.replace(network, input_normalisation=True)
     return network
 
 
@@ -635,6 +643,10 @@ class MAPPO:
         key, epochs_key = jax.random.split(state.key)
         (actor_params, critic_params, actor_opt, critic_opt), loss_metrics = self.train_epochs(
             state, batch, window_start, epochs_key, entropy_coef)
+        if self.algo.observation_normalisation:
+            # After the epochs: they have to see the statistics the rollout acted on (the optimiser leaves them
+            # as they are: their gradient is 0). The next rollout acts on these.
+            actor_params = self.actor.update_input_statistics(actor_params, transitions.inputs)
         metrics = {name: value.mean() for name, value in loss_metrics.items()}
         metrics["actor_lr"] = self.actor_schedule(state.update * self.algo.update_epochs * self.algo.num_minibatches)
         if self.algo.entropy_coef_final is not None:

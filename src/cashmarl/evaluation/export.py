@@ -102,6 +102,10 @@ def flatten_parameters(params) -> tuple[np.ndarray, list[dict]]:
 def network_description(network) -> dict:
     """What ``cashmarl_policy.Policy`` needs to know of an :class:`~cashmarl.networks.agents.AgentNetwork`."""
     config, spec = network.config, network.spec
+    if config.input_normalisation:
+        raise ValueError("a policy trained with input (observation) normalisation cannot be exported yet: the "
+                         "submission's policy has no input statistics; train with "
+                         "algorithm.observation_normalisation=false")
     return {
         "architecture": config.architecture.value,
         "input_architecture": config.input_architecture.value,
@@ -302,6 +306,7 @@ def export_robotarium(run_dir, out_dir, *, teams: str = "deployment", episodes: 
                          "material_transport or predator_capture_prey")
     teamset = _resolve_teams(config, teams)
     trained = load_run(root, update=update)
+    network_description(trained.network)  # rejects a network the submission cannot run, before any work
     params = trained.seed_params(run_seed)
     trained_size = trained.network.spec.num_agents
     check_team_size(config, trained_size, teamset.team_size)

@@ -229,7 +229,7 @@ def _evaluate_cell(cell, run_dir: Path, eval_path: Path, episodes: int, conditio
         "update": trained.update,
         "env_steps": trained.env_steps,
         "episodes": episodes,
-        "params": count_params(trained.seed_params(0)),
+        "params": count_params(trained.network.learnable(trained.seed_params(0))),
         "evals": evals,
         **_run_facts(run_dir, trained, curves),
     }

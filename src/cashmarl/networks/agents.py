@@ -34,6 +34,7 @@ import jax.numpy as jnp
 
 from cashmarl.networks.gru import GRU, gru_recurrence, reset_carry, scan_gru
 from cashmarl.networks.hyper import HyperAdapter
+from cashmarl.networks.normalisation import RunningMeanStd
 from cashmarl.tasks.base import PolicyInputs
 
 
@@ -188,6 +189,11 @@ class AgentNetworkConfig:
         or ``"torch"`` (PyTorch ``GRUCell``: also ``hr`` and ``hz`` biases, ``6H^2 + 6H``; the paper's Robotarium
         networks, trained with EPyMARL). The extra biases are redundant (they add to the input biases), so both
         layouts compute the same functions; only the parameter count differs.
+      input_normalisation: standardise every feature of the full observation (task observation, own and
+        teammates' capabilities) by running statistics kept in the parameters (``params[INPUT_STATISTICS]``, a
+        :class:`~cashmarl.networks.normalisation.RunningMeanStd` over ``D + m(K+1)`` features, not trained:
+        gradients stop at it; the algorithm merges each rollout in with :meth:`AgentNetwork.update_input_statistics`),
+        clipped to ``±INPUT_CLIP``. Off in the paper (MAPPO's ``algorithm.observation_normalisation``).
     """
 
     architecture: Architecture = Architecture.CASH
@@ -205,6 +211,7 @@ class AgentNetworkConfig:
     output_init_scale: Optional[float] = None
     hidden_init_scale: float = 2.0
     gru_biases: str = "flax"
+    input_normalisation: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "architecture", _architecture(self.architecture))
@@ -303,6 +310,13 @@ class _AgentModel(nn.Module):
         return self.decode(hidden_state, context)
 
 
+INPUT_STATISTICS = "input_statistics"
+"""Key of the input statistics in the parameters of a network with ``input_normalisation`` (not learnable)."""
+INPUT_CLIP = 10.0
+"""Standardised inputs are clipped to ``[-INPUT_CLIP, INPUT_CLIP]`` (as Stable-Baselines3's ``VecNormalize``): a
+feature that never varied on the training teams would otherwise blow up on a team where it does."""
+
+
 class AgentNetwork:
     """A built agent network; every method is pure and jit-able (see docs/architecture.md, "Network contract").
 
@@ -356,10 +370,32 @@ class AgentNetwork:
             jnp.zeros((1, spec.full_obs_dim)),
         )
         if not self.per_robot_parameters:
-            return self.model.init(key, *dummy)
-        # A Python loop, not vmap(init): batched QR inside jit(vmap) deadlocks jaxlib 0.10.2 on CPU.
-        per_robot = [self.model.init(robot_key, *dummy) for robot_key in jax.random.split(key, spec.num_agents)]
-        return jax.tree.map(lambda *leaves: jnp.stack(leaves), *per_robot)
+            params = self.model.init(key, *dummy)
+        else:
+            # A Python loop, not vmap(init): batched QR inside jit(vmap) deadlocks jaxlib 0.10.2 on CPU.
+            per_robot = [self.model.init(robot_key, *dummy) for robot_key in jax.random.split(key, spec.num_agents)]
+            params = jax.tree.map(lambda *leaves: jnp.stack(leaves), *per_robot)
+        if self.config.input_normalisation:  # one set of statistics, shared by every robot (INDV too)
+            params = {**params, INPUT_STATISTICS: RunningMeanStd.create((spec.full_obs_dim,))}
+        return params
+
+    def learnable(self, params):
+        """``params`` without the input statistics (what the optimiser trains and parameter counts count)."""
+        if not self.config.input_normalisation:
+            return params
+        return {name: value for name, value in params.items() if name != INPUT_STATISTICS}
+
+    def input_statistics(self, params) -> RunningMeanStd:
+        """The running statistics the network standardises its inputs by (``input_normalisation`` only)."""
+        if not self.config.input_normalisation:
+            raise ValueError("this network was built with input_normalisation=False; it keeps no input statistics")
+        return params[INPUT_STATISTICS]
+
+    def update_input_statistics(self, params, inputs: PolicyInputs):
+        """``params`` with every robot-step of ``inputs [..., N, ...]`` (raw, as the env gives them) merged into
+        the input statistics."""
+        stats = self.input_statistics(params).update(self.full_observation(self._float_inputs(inputs)))
+        return {**params, INPUT_STATISTICS: stats}
 
     def initial_carry(self, batch_shape=()) -> jnp.ndarray:
         """Zeros ``[*batch_shape, N, H]``."""
@@ -408,6 +444,28 @@ class AgentNetwork:
         ids = jnp.concatenate([identity[slots], identity[teammate_slots].reshape(n, k * self.id_dim)], axis=-1)
         return jnp.broadcast_to(ids, lead + ids.shape)
 
+    @staticmethod
+    def _float_inputs(inputs: PolicyInputs) -> PolicyInputs:
+        return PolicyInputs(
+            observation=jnp.asarray(inputs.observation, jnp.float32),
+            capabilities=jnp.asarray(inputs.capabilities, jnp.float32),
+            teammate_capabilities=jnp.asarray(inputs.teammate_capabilities, jnp.float32),
+        )
+
+    def normalise_inputs(self, params, inputs: PolicyInputs) -> PolicyInputs:
+        """``inputs`` standardised by the input statistics and clipped to ``±INPUT_CLIP`` (``input_normalisation``;
+        the identity otherwise). No gradient flows into the statistics."""
+        if not self.config.input_normalisation:
+            return inputs
+        self.check_inputs(inputs)
+        stats = jax.tree.map(jax.lax.stop_gradient, self.input_statistics(params))
+        full = self.full_observation(self._float_inputs(inputs))
+        z = jnp.clip(stats.normalise(full), -INPUT_CLIP, INPUT_CLIP)
+        d, m = self.spec.obs_dim, self.spec.num_capabilities
+        teammates = jnp.shape(inputs.teammate_capabilities)
+        return PolicyInputs(observation=z[..., :d], capabilities=z[..., d:d + m],
+                            teammate_capabilities=z[..., d + m:].reshape(teammates))
+
     def network_inputs(self, inputs: PolicyInputs) -> tuple[jnp.ndarray, jnp.ndarray]:
         """What the network sees: ``(encoder input [..., N, E], full observation [..., N, D + m(K+1)])``.
 
@@ -416,14 +474,9 @@ class AgentNetwork:
         of its teammates in observation order (RNN-ID). The full observation is the hypernetworks' context.
         """
         lead = self.check_inputs(inputs)
-        observation = jnp.asarray(inputs.observation, jnp.float32)
-        full = self.full_observation(
-            PolicyInputs(
-                observation=observation,
-                capabilities=jnp.asarray(inputs.capabilities, jnp.float32),
-                teammate_capabilities=jnp.asarray(inputs.teammate_capabilities, jnp.float32),
-            )
-        )
+        inputs = self._float_inputs(inputs)
+        observation = inputs.observation
+        full = self.full_observation(inputs)
         kind = self.config.input_architecture
         if kind is Architecture.CASH:
             encoder_inputs = observation
@@ -440,6 +493,7 @@ class AgentNetwork:
     def _apply(self, params, method, *args):
         """Applies a model method; INDV maps robot r's parameters over the robot axis (-2) of every argument."""
         fn = lambda p, *a: self.model.apply(p, *a, method=method)  # noqa: E731
+        params = self.learnable(params)
         if not self.per_robot_parameters:
             return fn(params, *args)
         out_axes = 0 if not args else -2
@@ -460,7 +514,7 @@ class AgentNetwork:
         resets = jnp.asarray(resets)
         if resets.shape != lead:
             raise ValueError(f"resets have shape {resets.shape}; expected the batch shape {lead}")
-        encoder_inputs, context = self.network_inputs(inputs)
+        encoder_inputs, context = self.network_inputs(self.normalise_inputs(params, inputs))
         gates = self._apply(params, _AgentModel.input_gates, encoder_inputs)
         kernel, bias = self._apply(params, _AgentModel.recurrent_weights)
         new_carry = gru_recurrence(kernel, bias, reset_carry(carry, resets), gates)
@@ -480,7 +534,7 @@ class AgentNetwork:
         resets = jnp.asarray(resets)
         if resets.shape != lead:
             raise ValueError(f"resets have shape {resets.shape}; expected [T, *batch] = {lead}")
-        encoder_inputs, context = self.network_inputs(inputs)
+        encoder_inputs, context = self.network_inputs(self.normalise_inputs(params, inputs))
         gates = self._apply(params, _AgentModel.input_gates, encoder_inputs)
         kernel, bias = self._apply(params, _AgentModel.recurrent_weights)
         if not self.decode_in_scan:
@@ -506,7 +560,7 @@ class AgentNetwork:
             raise ValueError(
                 f"decoder_weights is defined for architecture='cash' only, not {self.config.architecture.value!r}"
             )
-        _, context = self.network_inputs(inputs)
+        _, context = self.network_inputs(self.normalise_inputs(params, inputs))
         return self._apply(params, _AgentModel.decoder_weights, context)
 
     def __repr__(self):

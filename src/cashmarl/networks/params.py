@@ -22,9 +22,10 @@ def count_params(params) -> int:
 
 
 def agent_param_count(config: AgentNetworkConfig, spec: InputSpec) -> int:
-    """Learnable parameters of an agent network (INDV: all N per-robot sets together)."""
+    """Learnable parameters of an agent network (INDV: all N per-robot sets together; input statistics, which are
+    not trained, left out)."""
     network = make_agent_network(config, spec)
-    return count_params(jax.eval_shape(network.init, jax.random.PRNGKey(0)))
+    return count_params(network.learnable(jax.eval_shape(network.init, jax.random.PRNGKey(0))))
 
 
 def critic_param_count(config, state_dim: int) -> int:
