@@ -31,11 +31,11 @@ from jax.flatten_util import ravel_pytree
 
 from cashmarl.algorithms.targets import generalized_advantage_estimates
 from cashmarl.networks import AgentNetworkConfig, CriticConfig, InputSpec, make_agent_network, make_critic
+from cashmarl.networks.normalisation import RunningMeanStd
 from cashmarl.tasks.base import PolicyInputs
 from cashmarl.tasks.registry import task_entry
 from cashmarl.training import config as config_lib
 from cashmarl.training import optim
-from cashmarl.networks.normalisation import RunningMeanStd
 from cashmarl.training import rollout as shared_rollout
 from cashmarl.training import seeding
 from cashmarl.training.config import (agent_network_config, architecture_of, cpu_team_section, paper_network_widths,
@@ -94,7 +94,7 @@ class MAPPOConfig:
     every robot-step seen in training, clipped to ±10 (the agent network's ``input_normalisation``; the statistics
     live in the actor's parameters, so evaluation, rendering and checkpoints use them as they are, and are merged
     after each update's epochs, so a rollout and the epochs on it see the same ones). The critic's input stays raw.
-    Off in the paper and cpu presets (docs/learning.md, MAPPO Mining)."""
+    Off in the paper and cpu presets (docs/learning.md rows 25 and F7: no gain on Mining, worse on Firefighting)."""
     critic_hidden_dim: int = 0
     """Critic width (encoder, GRU, hidden layer); 0 = the actor's hidden_dim, as in the reference runs (CASH 32,
     RNNs 128; docs/deviations.md, "MAPPO FC / GRU widths")."""
