@@ -175,6 +175,18 @@ def test_a_network_without_input_normalisation_keeps_no_statistics():
         network.input_statistics(network.init(jax.random.PRNGKey(0)))
 
 
+def test_a_normalising_network_needs_its_params_to_build_its_inputs():
+    network = _tiny_network(True)
+    inputs = _random_inputs(np.random.default_rng(3), (2,))
+    with pytest.raises(ValueError, match="pass its params"):
+        network.network_inputs(inputs)
+    params = network.update_input_statistics(network.init(jax.random.PRNGKey(0)), _random_inputs(
+        np.random.default_rng(4), (5, 2)))
+    encoder, context = network.network_inputs(inputs, params)
+    np.testing.assert_array_equal(encoder, context[..., :5])  # CASH's encoder sees the standardised observation
+    assert not np.allclose(context, network.full_observation(inputs))
+
+
 @pytest.mark.timeout(600)
 def test_mappo_observation_normalisation_tracks_inputs_and_is_checkpointed(tmp_path):
     """MAPPO merges every robot-step of a rollout into the actor's input statistics after the epochs (so the epochs

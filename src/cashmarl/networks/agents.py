@@ -452,31 +452,30 @@ class AgentNetwork:
             teammate_capabilities=jnp.asarray(inputs.teammate_capabilities, jnp.float32),
         )
 
-    def normalise_inputs(self, params, inputs: PolicyInputs) -> PolicyInputs:
-        """``inputs`` standardised by the input statistics and clipped to ``±INPUT_CLIP`` (``input_normalisation``;
-        the identity otherwise). No gradient flows into the statistics."""
-        if not self.config.input_normalisation:
-            return inputs
-        self.check_inputs(inputs)
+    def _standardise(self, params, full: jnp.ndarray) -> jnp.ndarray:
+        """The full observation ``[..., F]`` standardised by the input statistics and clipped to ``±INPUT_CLIP``;
+        no gradient flows into the statistics."""
+        if params is None:
+            raise ValueError("this network standardises its inputs (input_normalisation=True): pass its params")
         stats = jax.tree.map(jax.lax.stop_gradient, self.input_statistics(params))
-        full = self.full_observation(self._float_inputs(inputs))
-        z = jnp.clip(stats.normalise(full), -INPUT_CLIP, INPUT_CLIP)
-        d, m = self.spec.obs_dim, self.spec.num_capabilities
-        teammates = jnp.shape(inputs.teammate_capabilities)
-        return PolicyInputs(observation=z[..., :d], capabilities=z[..., d:d + m],
-                            teammate_capabilities=z[..., d + m:].reshape(teammates))
+        return jnp.clip(stats.normalise(full), -INPUT_CLIP, INPUT_CLIP)
 
-    def network_inputs(self, inputs: PolicyInputs) -> tuple[jnp.ndarray, jnp.ndarray]:
+    def network_inputs(self, inputs: PolicyInputs, params=None) -> tuple[jnp.ndarray, jnp.ndarray]:
         """What the network sees: ``(encoder input [..., N, E], full observation [..., N, D + m(K+1)])``.
 
         The encoder input is the task observation (CASH), the full observation (RNN-EXP), the full observation
         with every capability entry 0 (RNN-IMP) or the observation followed by one-hot slot IDs of the robot and
-        of its teammates in observation order (RNN-ID). The full observation is the hypernetworks' context.
+        of its teammates in observation order (RNN-ID). The full observation is the hypernetworks' context. With
+        ``input_normalisation`` both are built from the full observation standardised by the statistics in
+        ``params`` (required then).
         """
         lead = self.check_inputs(inputs)
         inputs = self._float_inputs(inputs)
         observation = inputs.observation
         full = self.full_observation(inputs)
+        if self.config.input_normalisation:
+            full = self._standardise(params, full)
+            observation = full[..., : self.spec.obs_dim]
         kind = self.config.input_architecture
         if kind is Architecture.CASH:
             encoder_inputs = observation
@@ -514,7 +513,7 @@ class AgentNetwork:
         resets = jnp.asarray(resets)
         if resets.shape != lead:
             raise ValueError(f"resets have shape {resets.shape}; expected the batch shape {lead}")
-        encoder_inputs, context = self.network_inputs(self.normalise_inputs(params, inputs))
+        encoder_inputs, context = self.network_inputs(inputs, params)
         gates = self._apply(params, _AgentModel.input_gates, encoder_inputs)
         kernel, bias = self._apply(params, _AgentModel.recurrent_weights)
         new_carry = gru_recurrence(kernel, bias, reset_carry(carry, resets), gates)
@@ -534,7 +533,7 @@ class AgentNetwork:
         resets = jnp.asarray(resets)
         if resets.shape != lead:
             raise ValueError(f"resets have shape {resets.shape}; expected [T, *batch] = {lead}")
-        encoder_inputs, context = self.network_inputs(self.normalise_inputs(params, inputs))
+        encoder_inputs, context = self.network_inputs(inputs, params)
         gates = self._apply(params, _AgentModel.input_gates, encoder_inputs)
         kernel, bias = self._apply(params, _AgentModel.recurrent_weights)
         if not self.decode_in_scan:
@@ -560,7 +559,7 @@ class AgentNetwork:
             raise ValueError(
                 f"decoder_weights is defined for architecture='cash' only, not {self.config.architecture.value!r}"
             )
-        _, context = self.network_inputs(self.normalise_inputs(params, inputs))
+        _, context = self.network_inputs(inputs, params)
         return self._apply(params, _AgentModel.decoder_weights, context)
 
     def __repr__(self):
